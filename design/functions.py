@@ -1,0 +1,174 @@
+"""CasADi Functions of the plant, the controller and the closed loop.
+
+All are translated from :mod:`dsclab.symbolic` by
+:mod:`dsclab.design.translate`; nothing here restates a law.  Input and
+output order (the calling convention of the whole library):
+
+``plant(x1[3], x2[2], x3[2], u[2], tau_d[2], phys[22]) -> (x1dot, x2dot, x3dot)``
+    (6)-(8).  ``phys`` is :meth:`PhysicalParams.vector`.
+
+``controller(x1[3], x2[2], x3[2], ref[6], xc[8], gains[17]) -> (u[2], xc_dot[8], S1[3], S13, S2[2], S3[2], xbar2[2], xbar3[2])``
+    (10)-(27).  ``ref = (x_r, y_r, θ_r, v_r, ω_r, v̇_r)``,
+    ``xc = (x2f1, x2f2, x3f1, x3f2, â1, â2, â3, â4)``, ``S1 = (S11, S12, S̄13)``,
+    ``gains`` is :meth:`Gains.vector`.
+
+``closed_loop(t, X[18], p[39], tau_d[2]) -> (Xdot[18], Y[17])``
+    Plant, controller and reference robot (9) with the schedule built in.
+    ``X = (x1, x2, x3, x_r, y_r, θ_r, xc)``; ``p = (phys, gains)``;
+    ``Y = (u, S1, S13, S2, S3, xbar2, xbar3, v_r, ω_r, v̇_r)``
+    (see :data:`Y_LAYOUT`).
+
+Examples
+--------
+>>> from dsclab.design.functions import controller_function
+>>> controller_function().name_in()
+['x1', 'x2', 'x3', 'ref', 'xc', 'gains']
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from ..symbolic.controller import (CONTROLLER_INPUTS, DIAGNOSTICS, U_OUT, XC_DOT,
+                                   controller_chain)
+from ..symbolic.plant import PLANT_INPUTS, plant_rhs
+from ..symbolic.reference import eq9_reference
+from ..symbolic.symbols import GAINS, PHYSICAL, t as t_sym, XR, ZR
+from .schedule import Schedule
+from .translate import lambdify_casadi, translate_chain
+
+__all__ = [
+    "plant_function", "controller_function", "reference_function",
+    "closed_loop_function", "controller_initial_state", "X_LAYOUT", "Y_LAYOUT",
+    "N_X", "N_Y", "N_P",
+]
+
+#: Closed-loop state blocks: name → slice of X.
+X_LAYOUT = {"x1": slice(0, 3), "x2": slice(3, 5), "x3": slice(5, 7), "xr": slice(7, 10),
+            "x2f": slice(10, 12), "x3f": slice(12, 14), "ahat": slice(14, 18)}
+#: Closed-loop output blocks: name → slice of Y.
+Y_LAYOUT = {"u": slice(0, 2), "S1": slice(2, 5), "S13": slice(5, 6), "S2": slice(6, 8),
+            "S3": slice(8, 10), "xbar2": slice(10, 12), "xbar3": slice(12, 14),
+            "zr": slice(14, 17)}
+N_X, N_Y, N_P = 18, 17, len(PHYSICAL) + len(GAINS)
+
+
+def _sym_inputs(spec: dict) -> tuple[list[ca.SX], dict]:
+    """One SX vector per named input; env maps each SymPy symbol to its SX element."""
+    vectors, env = [], {}
+    for name, syms in spec.items():
+        v = ca.SX.sym(name, len(syms))
+        vectors.append(v)
+        env.update({s: v[i] for i, s in enumerate(syms)})
+    return vectors, env
+
+
+@lru_cache(maxsize=1)
+def plant_function() -> ca.Function:
+    """The plant (6)-(8) as a CasADi Function (see module docstring for the signature).
+
+    Examples
+    --------
+    >>> f = plant_function()
+    >>> f.size1_out(0), f.size1_out(1), f.size1_out(2)
+    (3, 2, 2)
+    """
+    vectors, env = _sym_inputs(PLANT_INPUTS)
+    syms = [s for group in PLANT_INPUTS.values() for s in group]
+    rhs = lambdify_casadi(syms, list(plant_rhs()))(*[env[s] for s in syms])
+    return ca.Function("plant", vectors,
+                       [ca.vertcat(*rhs[0:3]), ca.vertcat(*rhs[3:5]), ca.vertcat(*rhs[5:7])],
+                       list(PLANT_INPUTS), ["x1dot", "x2dot", "x3dot"])
+
+
+@lru_cache(maxsize=1)
+def controller_function() -> ca.Function:
+    """The DSC controller (10)-(27) as a CasADi Function (signature in the module docstring).
+
+    Examples
+    --------
+    >>> controller_function().name_out()[:2]
+    ['u', 'xc_dot']
+    """
+    vectors, env = _sym_inputs(CONTROLLER_INPUTS)
+    values = translate_chain(controller_chain(), env)
+    outs = [ca.vertcat(*[values[s] for s in U_OUT]), ca.vertcat(*[values[s] for s in XC_DOT])]
+    outs += [ca.vertcat(*[values[s] for s in group]) for group in DIAGNOSTICS.values()]
+    return ca.Function("controller", vectors, outs, list(CONTROLLER_INPUTS),
+                       ["u", "xc_dot", *DIAGNOSTICS])
+
+
+def reference_function(schedule: Schedule) -> ca.Function:
+    """Reference robot (9) driven by ``schedule``: ``ref(t, xr[3]) -> (zr[3], xr_dot[3])``.
+
+    Examples
+    --------
+    >>> from dsclab.design.scenario import Scenario
+    >>> f = reference_function(Scenario.paper().reference)
+    >>> [round(float(v), 6) for v in f(5.0, [0, 0, 0])[0]]
+    [0.5, 0.0, 0.0]
+    """
+    t = ca.SX.sym("t")
+    xr = ca.SX.sym("xr", 3)
+    zr = lambdify_casadi([t_sym], list(schedule.expressions()))(t)
+    syms = list(XR) + list(ZR)
+    xr_dot = lambdify_casadi(syms, list(eq9_reference()))(*[xr[i] for i in range(3)], *zr)
+    return ca.Function("reference", [t, xr], [ca.vertcat(*zr), ca.vertcat(*xr_dot)],
+                       ["t", "xr"], ["zr", "xr_dot"])
+
+
+def closed_loop_function(schedule: Schedule) -> ca.Function:
+    """Plant + controller + reference robot: ``closed_loop(t, X, p, tau_d) -> (Xdot, Y)``.
+
+    Examples
+    --------
+    >>> from dsclab.design.scenario import Scenario
+    >>> f = closed_loop_function(Scenario.paper().reference)
+    >>> f.size1_out(0), f.size1_out(1)
+    (18, 17)
+    """
+    t = ca.SX.sym("t")
+    X = ca.SX.sym("X", N_X)
+    p = ca.SX.sym("p", N_P)
+    tau_d = ca.SX.sym("tau_d", 2)
+    phys, gains = p[: len(PHYSICAL)], p[len(PHYSICAL):]
+    L = X_LAYOUT
+    x1, x2, x3, xr, xc = X[L["x1"]], X[L["x2"]], X[L["x3"]], X[L["xr"]], X[10:18]
+    zr, xr_dot = reference_function(schedule)(t, xr)
+    ctrl = controller_function()(x1, x2, x3, ca.vertcat(xr, zr), xc, gains)
+    u, xc_dot, diag = ctrl[0], ctrl[1], ctrl[2:]
+    x1dot, x2dot, x3dot = plant_function()(x1, x2, x3, u, tau_d, phys)
+    Xdot = ca.vertcat(x1dot, x2dot, x3dot, xr_dot, xc_dot)
+    Y = ca.vertcat(u, *diag, zr)
+    return ca.Function("closed_loop", [t, X, p, tau_d], [Xdot, Y],
+                       ["t", "X", "p", "tau_d"], ["Xdot", "Y"])
+
+
+def controller_initial_state(x1, x2, x3, ref, ahat0, gains) -> np.ndarray:
+    """xc(0) with x2f(0) = x̄2(0) of (16) and x3f(0) = x̄3(0) of (23).
+
+    x̄2 does not depend on the filter states; x̄3 depends on ẋ2f through Φ1,
+    so it is evaluated with x2f(0) = x̄2(0), i.e. ẋ2f(0) = 0.
+
+    Examples
+    --------
+    >>> from dsclab.design.scenario import Scenario
+    >>> s = Scenario.paper()
+    >>> xc0 = controller_initial_state(s.initial.robot, s.initial.wheel_velocity,
+    ...     s.initial.current, [2, 2, 0, 0, 0, 0], s.initial.ahat, s.gains.vector())
+    >>> xc0.shape
+    (8,)
+    """
+    f = controller_function()
+    names = f.name_out()
+    ahat0 = np.asarray(ahat0, dtype=float)
+    xc = np.concatenate([np.zeros(4), ahat0])
+    out = f(x1, x2, x3, ref, xc, gains)
+    xbar2 = np.asarray(out[names.index("xbar2")]).ravel()
+    xc = np.concatenate([xbar2, np.zeros(2), ahat0])
+    out = f(x1, x2, x3, ref, xc, gains)
+    xbar3 = np.asarray(out[names.index("xbar3")]).ravel()
+    return np.concatenate([xbar2, xbar3, ahat0])

@@ -1,0 +1,319 @@
+"""Scenarios: physical parameters, gains, reference, initial state, disturbance, run options.
+
+A scenario is a TOML file.  The paper's Section IV ships as ``paper``
+(``design/scenarios/paper.toml``); ``paper-noise-free`` is the same with the
+disturbance switched off.  Every field is validated on load: a missing,
+unknown, mistyped, non-finite or out-of-range value raises
+:class:`~dsclab.design.errors.ScenarioError` naming the field.
+
+Examples
+--------
+>>> from dsclab.design.scenario import Scenario
+>>> s = Scenario.load('paper')
+>>> s.gains.k1, s.simulation.dt, s.disturbance.kind
+(3.0, 0.001, 'gaussian')
+>>> Scenario.load('paper-noise-free').disturbance.kind
+'none'
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import tomli_w
+
+from .errors import ScenarioError
+from .params import Gains, PhysicalParams, check_number
+from .schedule import Schedule
+
+__all__ = ["Initial", "Disturbance", "SimulationOptions", "Scenario", "BUILTIN_SCENARIOS"]
+
+#: Built-in scenario names.
+BUILTIN_SCENARIOS = ("paper", "paper-noise-free")
+
+_SCENARIO_DIR = Path(__file__).parent / "scenarios"
+_INTEGRATORS = ("rk4", "cvodes")
+_DISTURBANCES = ("gaussian", "none")
+
+
+def _check_table(section: str, data: Any, allowed: Mapping[str, bool]) -> Mapping[str, Any]:
+    """Refuse non-tables, unknown keys and missing required keys (allowed: name → required)."""
+    if not isinstance(data, Mapping):
+        raise ScenarioError(section, "a table", type(data).__name__)
+    for key in data:
+        if key not in allowed:
+            raise ScenarioError(f"{section}.{key}", f"one of {', '.join(allowed)}",
+                                detail="unknown field")
+    for key, required in allowed.items():
+        if required and key not in data:
+            raise ScenarioError(f"{section}.{key}", "a value", detail="missing")
+    return data
+
+
+def _check_vector(fieldname: str, value: Any, n: int) -> tuple[float, ...]:
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        raise ScenarioError(fieldname, f"an array of {n} numbers", value)
+    return tuple(check_number(f"{fieldname}[{i}]", v) for i, v in enumerate(value))
+
+
+def _check_choice(fieldname: str, value: Any, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise ScenarioError(fieldname, f"one of {', '.join(repr(c) for c in choices)}", value)
+    return value
+
+
+@dataclass(frozen=True)
+class Initial:
+    """Initial state.  x2f(0) = x̄2(0) and x3f(0) = x̄3(0) always, by (16) and (23).
+
+    Examples
+    --------
+    >>> Initial().robot
+    (1.5, 1.5, 1.5707963267948966)
+    """
+
+    robot: tuple[float, float, float] = (1.5, 1.5, math.pi / 2)
+    reference: tuple[float, float, float] = (2.0, 2.0, 0.0)
+    wheel_velocity: tuple[float, float] = (0.0, 0.0)
+    current: tuple[float, float] = (0.0, 0.0)
+    ahat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "Initial":
+        sizes = {"robot": 3, "reference": 3, "wheel_velocity": 2, "current": 2, "ahat": 4}
+        _check_table("initial", data, {k: True for k in sizes})
+        return cls(**{k: _check_vector(f"initial.{k}", data[k], n) for k, n in sizes.items()})
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {f.name: list(getattr(self, f.name)) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Disturbance torque τ_d: i.i.d. Gaussian per wheel, held constant over each ``hold`` seconds.
+
+    Examples
+    --------
+    >>> Disturbance().std
+    0.7071067811865476
+    """
+
+    kind: str = "gaussian"
+    variance: float = 0.5
+    seed: int = 0
+    hold: float = 0.001
+
+    @property
+    def std(self) -> float:
+        """Standard deviation √variance."""
+        return math.sqrt(self.variance)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "Disturbance":
+        _check_table("disturbance", data, {"kind": True, "variance": False, "seed": False,
+                                           "hold": False})
+        kind = _check_choice("disturbance.kind", data["kind"], _DISTURBANCES)
+        variance = check_number("disturbance.variance", data.get("variance", 0.5), nonneg=True)
+        seed = data.get("seed", 0)
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ScenarioError("disturbance.seed", "a non-negative integer", seed)
+        hold = check_number("disturbance.hold", data.get("hold", 0.001), positive=True)
+        return cls(kind=kind, variance=variance, seed=seed, hold=hold)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        """τ_d on the time grid ``t`` (2 × len(t)), zero-order held over ``hold``.
+
+        The noise is drawn per hold interval from ``numpy.random.default_rng(seed)``,
+        so the same seed gives the same disturbance whatever the integration step.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> Disturbance(seed=1).sample(np.arange(4) * 1e-3).shape
+        (2, 4)
+        """
+        t = np.asarray(t, dtype=float)
+        if self.kind == "none" or self.variance == 0.0:
+            return np.zeros((2, t.size))
+        idx = np.floor(t / self.hold + 1e-9).astype(np.int64)
+        rng = np.random.default_rng(self.seed)
+        table = rng.normal(0.0, self.std, size=(int(idx.max()) + 1, 2)).T
+        return table[:, idx]
+
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """Run options: horizon, step, integrator, divergence bound, cvodes tolerances.
+
+    Examples
+    --------
+    >>> SimulationOptions().dt
+    0.001
+    """
+
+    duration: float = 60.0
+    dt: float = 0.001
+    integrator: str = "rk4"
+    max_abs: float = 1e6
+    rtol: float = 1e-10
+    atol: float = 1e-12
+
+    def __post_init__(self):
+        for name in ("duration", "dt", "max_abs", "rtol", "atol"):
+            object.__setattr__(self, name, check_number(f"simulation.{name}",
+                                                        getattr(self, name), positive=True))
+        _check_choice("simulation.integrator", self.integrator, _INTEGRATORS)
+        if self.dt > self.duration:
+            raise ScenarioError("simulation.dt", f"at most the duration {self.duration}", self.dt)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of integration steps, round(duration / dt)."""
+        return int(round(self.duration / self.dt))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "SimulationOptions":
+        _check_table("simulation", data, {f.name: False for f in fields(cls)})
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one closed-loop run needs.
+
+    Examples
+    --------
+    >>> s = Scenario.paper()
+    >>> s.name, len(s.reference.segments)
+    ('paper', 7)
+    >>> s.replace(simulation=s.simulation.__class__(dt=0.0005)).simulation.n_steps
+    120000
+    """
+
+    name: str
+    physical: PhysicalParams
+    gains: Gains
+    reference: Schedule
+    initial: Initial = field(default_factory=Initial)
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    simulation: SimulationOptions = field(default_factory=SimulationOptions)
+    description: str = ""
+    assumptions: tuple[str, ...] = ()
+
+    # -- construction -----------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":
+        """Validate and build from a parsed TOML document."""
+        _check_table("scenario", data, {
+            "name": True, "description": False, "assumptions": False, "physical": True,
+            "gains": True, "reference": True, "initial": False, "disturbance": False,
+            "simulation": False})
+        name = data["name"]
+        if not isinstance(name, str) or not name:
+            raise ScenarioError("name", "a non-empty string", name)
+        desc = data.get("description", "")
+        if not isinstance(desc, str):
+            raise ScenarioError("description", "a string", desc)
+        assumptions = data.get("assumptions", [])
+        if not isinstance(assumptions, list) or not all(isinstance(a, str) for a in assumptions):
+            raise ScenarioError("assumptions", "an array of strings", assumptions)
+        ref = _check_table("reference", data["reference"], {"segments": True})
+        return cls(
+            name=name, description=desc, assumptions=tuple(assumptions),
+            physical=PhysicalParams.from_dict(data["physical"]),
+            gains=Gains.from_dict(data["gains"]),
+            reference=Schedule.from_list(ref["segments"]),
+            initial=Initial.from_dict(data["initial"]) if "initial" in data else Initial(),
+            disturbance=(Disturbance.from_dict(data["disturbance"])
+                         if "disturbance" in data else Disturbance()),
+            simulation=(SimulationOptions.from_dict(data["simulation"])
+                        if "simulation" in data else SimulationOptions()),
+        )
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Scenario":
+        """Load and validate a scenario file.
+
+        Raises
+        ------
+        ScenarioError
+            For an unreadable file, invalid TOML or any invalid field.
+        """
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ScenarioError(str(path), "a readable scenario file",
+                                detail=exc.strerror or str(exc)) from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(str(path), "valid TOML", detail=str(exc)) from None
+        return cls.from_dict(data)
+
+    @classmethod
+    def load(cls, name_or_path: str | Path) -> "Scenario":
+        """A built-in scenario by name (:data:`BUILTIN_SCENARIOS`) or a TOML file by path."""
+        if str(name_or_path) in BUILTIN_SCENARIOS:
+            text = (_SCENARIO_DIR / "paper.toml").read_text(encoding="utf-8")
+            base = cls.from_dict(tomllib.loads(text))
+            if str(name_or_path) == "paper-noise-free":
+                return base.with_noise(False).replace(name="paper-noise-free")
+            return base
+        return cls.from_toml(name_or_path)
+
+    @classmethod
+    def paper(cls) -> "Scenario":
+        """The paper's Section IV scenario."""
+        return cls.load("paper")
+
+    # -- output -----------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """A TOML-ready document that :meth:`from_dict` reads back to an equal scenario."""
+        out: dict[str, Any] = {"name": self.name}
+        if self.description:
+            out["description"] = self.description
+        if self.assumptions:
+            out["assumptions"] = list(self.assumptions)
+        out.update({
+            "physical": self.physical.to_dict(), "gains": self.gains.to_dict(),
+            "initial": self.initial.to_dict(), "disturbance": self.disturbance.to_dict(),
+            "simulation": self.simulation.to_dict(),
+            "reference": {"segments": self.reference.to_list()},
+        })
+        return out
+
+    def to_toml(self, path: str | Path | None = None) -> str:
+        """Write (if ``path`` is given) and return the TOML text."""
+        text = tomli_w.dumps(self.to_dict())
+        if path is not None:
+            Path(path).write_text(text, encoding="utf-8")
+        return text
+
+    # -- variants ---------------------------------------------------------------------
+    def replace(self, **changes) -> "Scenario":
+        """A copy with some top-level fields replaced."""
+        return dataclasses.replace(self, **changes)
+
+    def with_noise(self, on: bool, *, seed: int | None = None) -> "Scenario":
+        """The same scenario with the disturbance on (Gaussian) or off."""
+        dist = dataclasses.replace(self.disturbance, kind="gaussian" if on else "none")
+        if seed is not None:
+            dist = dataclasses.replace(dist, seed=seed)
+        return self.replace(disturbance=dist)
+
+    def with_simulation(self, **changes) -> "Scenario":
+        """The same scenario with some run options changed (validated)."""
+        return self.replace(simulation=dataclasses.replace(self.simulation, **changes))

@@ -1,0 +1,106 @@
+"""Error surfaces (10), (12), (17), (24) and the printed error dynamics (11), (13).
+
+Examples
+--------
+>>> from dsclab.symbolic.error_surfaces import eq12_S13
+>>> eq12_S13()
+Sbar13 + atan(S12*k1*v_r)
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from .signals import S11, S12, S13, Sb13
+from .symbols import (R, k1, omega_r, r, theta_r, v_r, vdot_r, x11, x12, x13,
+                      x21, x22, x2f1, x2f2, x31, x32, x3f1, x3f2, x_r, y_r)
+
+__all__ = [
+    "eq10_error_surface", "eq11_error_dynamics", "eq12_S13", "eq13_alpha1",
+    "eq13_S13_dot", "eq17_S2", "eq24_S3",
+]
+
+
+def eq10_error_surface() -> sp.Matrix:
+    """(S11, S12, S̄13) = Rot(x13)ᵀ (x_r − x11, y_r − x12, θ_r − x13), (10).
+
+    Examples
+    --------
+    >>> eq10_error_surface()[2]
+    theta_r - x13
+    """
+    c, s = sp.cos(x13), sp.sin(x13)
+    rot = sp.Matrix([[c, s, 0], [-s, c, 0], [0, 0, 1]])
+    return rot * sp.Matrix([x_r - x11, y_r - x12, theta_r - x13])
+
+
+def eq11_error_dynamics() -> sp.Matrix:
+    """The error dynamics as printed in (11), in S11, S12, S̄13 and x2.
+
+    Examples
+    --------
+    >>> eq11_error_dynamics()[2]
+    omega_r - r*(x21 - x22)/(2*R)
+    """
+    w = r / (2 * R) * (x21 - x22)
+    return sp.Matrix([
+        w * S12 - r / 2 * (x21 + x22) + v_r * sp.cos(Sb13),
+        -w * S11 + v_r * sp.sin(Sb13),
+        omega_r - w,
+    ])
+
+
+def eq12_S13() -> sp.Expr:
+    """S13 = S̄13 + arctan(k1 S12 v_r), (12).
+
+    Examples
+    --------
+    >>> eq12_S13().has(k1)
+    True
+    """
+    return Sb13 + sp.atan(k1 * S12 * v_r)
+
+
+def eq13_alpha1() -> sp.Expr:
+    """α1 = (k1 v_r² sin S̄13 + k1 S12 v̇_r) / (1 + (k1 S12 v_r)²), (13).
+
+    Examples
+    --------
+    >>> eq13_alpha1().has(vdot_r)
+    True
+    """
+    return (k1 * v_r**2 * sp.sin(Sb13) + k1 * S12 * vdot_r) / (1 + (k1 * S12 * v_r)**2)
+
+
+def eq13_S13_dot() -> sp.Expr:
+    """Ṡ13 as printed in (13).
+
+    Examples
+    --------
+    >>> eq13_S13_dot().has(omega_r)
+    True
+    """
+    gain = 1 + k1 * v_r * S11 / (1 + (k1 * S12 * v_r)**2)
+    return omega_r - r * (x21 - x22) / (2 * R) * gain + eq13_alpha1()
+
+
+def eq17_S2() -> sp.Matrix:
+    """S2 = x2 − x2f, (17).
+
+    Examples
+    --------
+    >>> eq17_S2()[0]
+    x21 - x2f1
+    """
+    return sp.Matrix([x21 - x2f1, x22 - x2f2])
+
+
+def eq24_S3() -> sp.Matrix:
+    """S3 = x3 − x3f, (24).
+
+    Examples
+    --------
+    >>> eq24_S3()[1]
+    x32 - x3f2
+    """
+    return sp.Matrix([x31 - x3f1, x32 - x3f2])
