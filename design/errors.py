@@ -20,7 +20,7 @@ class ScenarioError(ValueError):
     Examples
     --------
     >>> str(ScenarioError('gains.k1', 'a positive number', -1))
-    "gains.k1: expected a positive number, got -1"
+    'gains.k1: expected a positive number, got -1'
     """
 
     def __init__(self, field: str, expected: str, got: object = None, *, detail: str | None = None):

@@ -108,7 +108,7 @@ def reference_function(schedule: Schedule) -> ca.Function:
     --------
     >>> from dsclab.design.scenario import Scenario
     >>> f = reference_function(Scenario.paper().reference)
-    >>> [round(float(v), 6) for v in f(5.0, [0, 0, 0])[0]]
+    >>> [round(float(v), 6) + 0.0 for v in f(5.0, [0, 0, 0])[0].full().ravel()]
     [0.5, 0.0, 0.0]
     """
     t = ca.SX.sym("t")

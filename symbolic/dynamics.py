@@ -39,7 +39,7 @@ def eq2_I() -> sp.Expr:
     Examples
     --------
     >>> eq2_I()
-    2*I_m + I_c + 2*R**2*m_w + d**2*m_c
+    I_c + 2*I_m + 2*R**2*m_w + d**2*m_c
     """
     return m_c * d**2 + 2 * m_w * R**2 + I_c + 2 * I_m
 

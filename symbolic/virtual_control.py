@@ -17,7 +17,7 @@ Examples
 >>> from dsclab.symbolic.virtual_control import eq14_alpha2
 >>> from dsclab.symbolic.signals import S13
 >>> sp.simplify(eq14_alpha2().subs(S13, 0))
-cos(atan(S12*k1*v_r))
+1/sqrt(S12**2*k1**2*v_r**2 + 1)
 """
 
 from __future__ import annotations

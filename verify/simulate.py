@@ -5,7 +5,7 @@ Examples
 >>> from dsclab.design.scenario import Scenario
 >>> s = Scenario.load('paper-noise-free').with_simulation(duration=0.5)
 >>> tr = simulate(s)
->>> tr.t[-1], tr.S1.shape
+>>> float(tr.t[-1]), tr.S1.shape
 (0.5, (3, 501))
 """
 

@@ -1,0 +1,114 @@
+"""``dsclab paper``: the main job — reproduce Section IV of the paper.
+
+Runs the paper scenario with the disturbance (as in the paper) and without,
+draws Fig. 2 and Fig. 3 with the digitized paper curves overlaid, and writes
+the rms difference per panel.  Later features add a step to :data:`PAPER_STEPS`.
+
+Output directory layout::
+
+    DIR/fig2.png, DIR/fig3.png          noisy run (solid), noise-free run (dashed), paper (markers)
+    DIR/noise/trace.npz, summary.json   the paper's run, τ_d ~ N(0, 0.5)
+    DIR/noise-free/trace.npz, ...       the same without disturbance
+    DIR/comparison.txt, comparison.json  rms difference to the digitized curves, per panel
+    DIR/summary.txt                     what was run and what came out
+
+Examples
+--------
+>>> [name for name, _ in PAPER_STEPS]
+['simulate', 'compare with the digitized paper curves']
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from ..design.scenario import Scenario
+from .run import RunResult, run_simulation, write_json
+
+__all__ = ["PaperContext", "PaperResult", "PAPER_STEPS", "run_paper"]
+
+
+@dataclass
+class PaperContext:
+    """What the steps of the main job share."""
+
+    scenario: Scenario
+    out: Path
+    progress: bool
+    runs: dict[str, RunResult] = field(default_factory=dict)
+    files: dict[str, Path] = field(default_factory=dict)
+    lines: list[str] = field(default_factory=list)
+
+
+def _step_simulate(ctx: PaperContext) -> None:
+    base = ctx.scenario
+    for key, scen in (("noise", base.with_noise(True)), ("noise-free", base.with_noise(False))):
+        ctx.runs[key] = run_simulation(scen, ctx.out / key, progress=ctx.progress, figures=False)
+        ctx.files.update({f"{key}/{k}": v for k, v in ctx.runs[key].files.items()})
+    from .figures import save_figures
+    ctx.files.update(save_figures(ctx.runs["noise"].trace, ctx.out,
+                                  other=ctx.runs["noise-free"].trace, other_label="noise-free"))
+    for key, run in ctx.runs.items():
+        s = run.summary
+        ctx.lines.append(
+            f"{key:10s}: S11 rms {s['S11']['rms']:.4f} m, S12 rms {s['S12']['rms']:.4f} m, "
+            f"Sbar13 rms {s['Sbar13']['rms']:.4f} rad after {s['t_settle']:g} s; "
+            f"max |u| {s['max_abs_u']:.2f} V; final ahat "
+            + ", ".join(f"{a:.4g}" for a in s["final_ahat"])
+            + f"  ({s['run_seconds']:.3f} s)")
+
+
+def _step_compare(ctx: PaperContext) -> None:
+    from .paper_data import compare
+    texts, data = [], {}
+    for key, run in ctx.runs.items():
+        cmp = compare(run.trace)
+        data[key] = cmp.to_dict()
+        texts.append(f"# {key} run vs the paper's digitized curves\n{cmp.to_text()}\n")
+    (ctx.out / "comparison.txt").write_text("\n".join(texts), encoding="utf-8")
+    ctx.files["comparison.txt"] = ctx.out / "comparison.txt"
+    ctx.files["comparison.json"] = write_json(ctx.out / "comparison.json", data)
+    ctx.lines.append("")
+    ctx.lines.append(texts[0].rstrip())
+
+
+#: The main job, in order: (name, step).  Each step reads and extends the context.
+PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
+    ("simulate", _step_simulate),
+    ("compare with the digitized paper curves", _step_compare),
+]
+
+
+@dataclass
+class PaperResult:
+    """What :func:`run_paper` did."""
+
+    out: Path
+    files: dict[str, Path]
+    lines: list[str]
+    seconds: float
+
+    def report(self) -> str:
+        """The summary text (also written to ``DIR/summary.txt``)."""
+        return "\n".join(self.lines)
+
+
+def run_paper(scenario: Scenario, out: str | Path, *, progress: bool = False) -> PaperResult:
+    """Run every step of :data:`PAPER_STEPS` for ``scenario`` into ``out``."""
+    t0 = time.perf_counter()
+    ctx = PaperContext(scenario=scenario, out=Path(out), progress=progress)
+    ctx.out.mkdir(parents=True, exist_ok=True)
+    ctx.lines.append(f"dsclab paper: scenario {scenario.name!r} "
+                     f"({scenario.simulation.integrator}, dt = {scenario.simulation.dt} s, "
+                     f"{scenario.simulation.duration} s)")
+    for name, step in PAPER_STEPS:
+        step(ctx)
+    seconds = time.perf_counter() - t0
+    ctx.lines.append("")
+    ctx.lines.append(f"done in {seconds:.1f} s; outputs in {ctx.out}:")
+    ctx.lines += [f"  {k}" for k in ctx.files]
+    (ctx.out / "summary.txt").write_text("\n".join(ctx.lines) + "\n", encoding="utf-8")
+    return PaperResult(ctx.out, ctx.files, ctx.lines, seconds)

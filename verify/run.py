@@ -1,0 +1,83 @@
+"""One simulation run written to disk: trace, summary and figures.
+
+Examples
+--------
+>>> import tempfile
+>>> from dsclab.design.scenario import Scenario
+>>> s = Scenario.load('paper-noise-free').with_simulation(duration=0.2)
+>>> with tempfile.TemporaryDirectory() as d:
+...     r = run_simulation(s, d, figures=False)
+...     sorted(p.name for p in r.files.values())
+['summary.json', 'trace.npz']
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..design.scenario import Scenario
+from .errors import DivergenceError
+from .simulate import simulate
+from .trace import Trace
+
+__all__ = ["RunResult", "run_simulation", "write_json"]
+
+
+def write_json(path: Path, data) -> Path:
+    """Write ``data`` as indented JSON."""
+    path.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n", encoding="utf-8")
+    return path
+
+
+@dataclass
+class RunResult:
+    """What :func:`run_simulation` wrote."""
+
+    trace: Trace
+    summary: dict
+    files: dict[str, Path] = field(default_factory=dict)
+
+    def report(self) -> str:
+        """A few human-readable lines about the run."""
+        s = self.summary
+        lines = [f"scenario {s.get('scenario')}: {s.get('integrator')} dt = {s.get('dt')} s, "
+                 f"{s.get('duration')} s simulated in {s.get('run_seconds', 0):.3f} s "
+                 f"({'compiled C' if s.get('native') else 'CasADi VM'})"]
+        for name in ("S11", "S12", "Sbar13"):
+            v = s[name]
+            if v["rms"] is not None:
+                lines.append(f"  {name:7s} after {s['t_settle']:g} s: rms {v['rms']:.4g}, "
+                             f"max |.| {v['max_abs']:.4g}")
+        lines.append(f"  max |u| = {s['max_abs_u']:.4g} V; final ahat = "
+                     + ", ".join(f"{a:.4g}" for a in s["final_ahat"]))
+        lines += [f"  wrote {p}" for p in self.files.values()]
+        return "\n".join(lines)
+
+
+def run_simulation(scenario: Scenario, out: str | Path, *, progress: bool = False,
+                   figures: bool = True, other: Trace | None = None,
+                   other_label: str | None = None) -> RunResult:
+    """Simulate ``scenario`` and write ``trace.npz``, ``summary.json`` (and the figures) to ``out``.
+
+    A diverged run writes ``trace_partial.npz`` (finite samples only) and a
+    summary with the divergence, then re-raises :class:`DivergenceError`.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        trace = simulate(scenario, progress=progress)
+    except DivergenceError as exc:
+        if exc.partial is not None and exc.partial.n > 0:
+            exc.partial.save(out / "trace_partial.npz")
+        write_json(out / "summary.json", {"scenario": scenario.name, "diverged": {
+            "time": exc.time, "signal": exc.signal, "value": exc.value, "message": str(exc)}})
+        raise
+    summary = trace.summary()
+    files = {"trace": trace.save(out / "trace.npz"),
+             "summary": write_json(out / "summary.json", summary)}
+    if figures:
+        from .figures import save_figures
+        files.update(save_figures(trace, out, other=other, other_label=other_label))
+    return RunResult(trace, summary, files)
