@@ -40,7 +40,7 @@ from .errors import CompilerWarning
 __all__ = ["CompiledLibrary", "compiled", "cache_dir", "find_compiler", "CFLAGS"]
 
 #: Flags for the shared library of a simulation (no fast-math: results stay IEEE-exact).
-CFLAGS = ("-O2", "-fPIC", "-shared")
+CFLAGS = ("-O3", "-fPIC", "-shared")
 _warned = False
 
 

@@ -4,7 +4,8 @@ Each figure is a 2×2 :class:`matplotlib.figure.Figure` laid out like the paper'
 simulation is drawn as lines (solid for the first signal of a panel, dash-dot for the
 second, as in the paper), the digitized paper curves of :mod:`dsclab.verify.paper_data`
 as small hollow markers labelled ``"paper, digitized ..."``, and an optional second
-trace (``other``) as a thin dashed grey line.  No pyplot state is used: figures are
+trace (``other``) as thin grey lines (dashed; dotted for a panel's second signal).
+Fig. 3(a) keeps the paper's ±15 V axis and names the extreme voltage when it is off scale.  No pyplot state is used: figures are
 rendered with the Agg canvas and saved with :meth:`Figure.savefig`.
 
 Examples
@@ -39,9 +40,11 @@ DPI = 130
 
 _T_END = 60.0           # the paper's horizon (s)
 _SIM = dict(lw=1.4)
-_OTHER = dict(color="0.35", lw=0.8, ls="--")
+_OTHER = dict(color="0.35", lw=0.8)
+_OTHER_LS = ("--", ":")  # first / second signal of a panel
 _MARK = dict(ls="none", ms=3.5, mfc="none", mew=0.8)
 _DASHDOT = "-."
+_U_LIM = (-15.0, 15.0)  # the paper's Fig. 3(a) voltage axis (V)
 
 
 def _new_figure(trace: Trace, name: str) -> tuple[Figure, list[Axes]]:
@@ -88,11 +91,11 @@ def _other(ax: Axes, other: Trace | None, label: str, signal: str, rows: tuple[i
     if other is None:
         return
     if signal == "path":
-        ax.plot(other.x1[0], other.x1[1], label=label, **_OTHER)
+        ax.plot(other.x1[0], other.x1[1], label=label, ls=_OTHER_LS[0], **_OTHER)
         return
-    for i, name in zip(rows, names or ("",)):
+    for i, name, ls in zip(rows, names or ("",), _OTHER_LS):
         ax.plot(other.t, getattr(other, signal)[i],
-                label=f"{label} ({name})" if name else label, **_OTHER)
+                label=f"{label} ({name})" if name else label, ls=ls, **_OTHER)
 
 
 def fig2(trace: Trace, *, paper: PaperCurves | None = None, path: str | Path | None = None,
@@ -156,8 +159,8 @@ def _two_curves(ax: Axes, trace: Trace, other: Trace | None, curves: PaperCurves
     y = getattr(trace, signal)
     _sim(ax, trace, y[rows[0]], label=f"{names[0]} (simulated)")
     _sim(ax, trace, y[rows[1]], label=f"{names[1]} (simulated)", color="C1", ls=_DASHDOT)
-    _paper(ax, curves, columns[0], label=f"paper, digitized ({names[0]})", color="C0")
-    _paper(ax, curves, columns[1], label=f"paper, digitized ({names[1]})", color="C1",
+    _paper(ax, curves, columns[0], label=f"paper, digitized ({names[0]})")
+    _paper(ax, curves, columns[1], label=f"paper, digitized ({names[1]})", color="C4",
            marker="s")
     _other(ax, other, label, signal, rows, names)
     _time_limits(ax, trace)
@@ -194,21 +197,33 @@ def fig3(trace: Trace, *, paper: PaperCurves | None = None, path: str | Path | N
     fig, (a, b, c, d) = _new_figure(trace, "Fig. 3")
     _two_curves(a, trace, other, curves, signal="u", rows=(0, 1), names=("u1", "u2"),
                 columns=("u1", "u2"), label=label)
-    _decorate(a, "(a) control inputs", "time t (s)", "motor voltage (V)", "lower right")
+    _decorate(a, "(a) control inputs", "time t (s)", "u1, u2 (V)", "lower right")
+    _clip_voltage(a, trace)
     _two_curves(b, trace, other, curves, signal="ahat", rows=(0, 1), names=("â1", "â2"),
                 columns=("a1hat", "a2hat"), label=label)
-    _decorate(b, "(b) estimates â1, â2", "time t (s)", "estimate (-)", "center right")
+    _decorate(b, "(b) estimates â1, â2", "time t (s)", "â1, â2", "center right")
     for ax, i, loc in ((c, 2, "upper left"), (d, 3, "center right")):
         name = f"â{i + 1}"
         _sim(ax, trace, trace.ahat[i], label=f"{name} (simulated)")
         _paper(ax, curves, f"a{i + 1}hat", label=f"paper, digitized ({name})")
         _other(ax, other, label, "ahat", (i,))
         _time_limits(ax, trace)
-        _decorate(ax, f"({'cd'[i - 2]}) estimate {name}", "time t (s)", "estimate (-)", loc)
+        _decorate(ax, f"({'cd'[i - 2]}) estimate {name}", "time t (s)", name, loc)
     fmt = ScalarFormatter(useMathText=True)
     fmt.set_powerlimits((0, 0))  # always "×10⁻⁵" style, as in the paper
     d.yaxis.set_major_formatter(fmt)
     return _maybe_save(fig, path)
+
+
+def _clip_voltage(ax: Axes, trace: Trace) -> None:
+    """Use the paper's ±15 V axis; name the extreme value if the run leaves it."""
+    ax.set_ylim(*_U_LIM)
+    u = np.where(np.isfinite(trace.u), trace.u, 0.0)
+    j, k = np.unravel_index(np.argmax(np.abs(u)), u.shape)
+    if not _U_LIM[0] <= u[j, k] <= _U_LIM[1]:
+        ax.text(0.02, 0.97, f"off scale: u{j + 1} = {u[j, k]:.1f} V at t = {trace.t[k]:.3g} s",
+                transform=ax.transAxes, va="top", fontsize="small",
+                bbox=dict(fc="white", ec="0.7", lw=0.5))
 
 
 def _maybe_save(fig: Figure, path: str | Path | None) -> Figure:

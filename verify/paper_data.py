@@ -210,8 +210,18 @@ class Comparison:
         raise KeyError(panel)
 
     def to_dict(self) -> dict[str, dict]:
-        """panel → fields of its :class:`PanelDiff` (plain Python numbers)."""
-        return {r.panel: {k: v for k, v in asdict(r).items() if k != "panel"} for r in self.rows}
+        """panel → fields of its :class:`PanelDiff`, JSON-ready (NaN becomes None).
+
+        Examples
+        --------
+        >>> d = Comparison(rows=[PanelDiff('path', 2, 0.1, 0.2, 0.1, 3.0, 'x', math.nan, 0.05)])
+        >>> d.to_dict()['path']['paper_rms'] is None, d.to_dict()['path']['at']
+        (True, 3.0)
+        """
+        def clean(v):
+            return None if isinstance(v, float) and not math.isfinite(v) else v
+        return {r.panel: {k: clean(v) for k, v in asdict(r).items() if k != "panel"}
+                for r in self.rows}
 
     def to_text(self) -> str:
         """An aligned plain-text table, one header line then one line per panel."""
