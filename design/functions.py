@@ -32,8 +32,11 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+import sympy as sp
+
+from ..symbolic import signals as sg
 from ..symbolic.controller import (CONTROLLER_INPUTS, DIAGNOSTICS, U_OUT, XC_DOT,
-                                   controller_chain)
+                                   Definition, controller_chain)
 from ..symbolic.plant import PLANT_INPUTS, plant_rhs
 from ..symbolic.reference import eq9_reference
 from ..symbolic.symbols import GAINS, PHYSICAL, t as t_sym, XR, ZR
@@ -43,7 +46,7 @@ from .translate import lambdify_casadi, translate_chain
 __all__ = [
     "plant_function", "controller_function", "reference_function",
     "closed_loop_function", "controller_initial_state", "X_LAYOUT", "Y_LAYOUT",
-    "N_X", "N_Y", "N_P",
+    "N_X", "N_Y", "N_P", "lower_angle_differences",
 ]
 
 #: Closed-loop state blocks: name → slice of X.
@@ -84,6 +87,37 @@ def plant_function() -> ca.Function:
                        list(PLANT_INPUTS), ["x1dot", "x2dot", "x3dot"])
 
 
+def lower_angle_differences(chain, symbols) -> list:
+    """Numeric lowering: sin/cos of a defined angle difference from the sines and cosines of its parts.
+
+    For each ``s`` in ``symbols`` whose definition is a difference of angles
+    (S̄13 := θ_r − x13 of (10)), ``sin(s)`` and ``cos(s)`` in later definitions
+    are replaced by new signals defined through ``sympy.expand_trig``
+    (sin θ_r cos x13 − cos θ_r sin x13, ...), whose factors the numeric code
+    already computes for (9), (10) and (6).  The law is unchanged — only the
+    order of evaluation is — and it saves one sine–cosine pair per evaluation.
+
+    Examples
+    --------
+    >>> from dsclab.symbolic.controller import controller_chain
+    >>> from dsclab.symbolic import signals as sg
+    >>> lowered = lower_angle_differences(controller_chain(), [sg.Sb13])
+    >>> any(d.expr.has(sp.sin(sg.Sb13)) for d in lowered)
+    False
+    """
+    out = []
+    rewrite: dict = {}
+    for d in chain:
+        expr = d.expr.xreplace(rewrite) if rewrite else d.expr
+        out.append(Definition(d.symbol, expr, d.eq))
+        if d.symbol in symbols:
+            s, c = (sp.Symbol(f"{f}_{d.symbol.name}", real=True) for f in ("sin", "cos"))
+            out.append(Definition(s, sp.expand_trig(sp.sin(d.expr)), d.eq))
+            out.append(Definition(c, sp.expand_trig(sp.cos(d.expr)), d.eq))
+            rewrite.update({sp.sin(d.symbol): s, sp.cos(d.symbol): c})
+    return out
+
+
 @lru_cache(maxsize=1)
 def controller_function() -> ca.Function:
     """The DSC controller (10)-(27) as a CasADi Function (signature in the module docstring).
@@ -94,7 +128,7 @@ def controller_function() -> ca.Function:
     ['u', 'xc_dot']
     """
     vectors, env = _sym_inputs(CONTROLLER_INPUTS)
-    values = translate_chain(controller_chain(), env)
+    values = translate_chain(lower_angle_differences(controller_chain(), [sg.Sb13]), env)
     outs = [ca.vertcat(*[values[s] for s in U_OUT]), ca.vertcat(*[values[s] for s in XC_DOT])]
     outs += [ca.vertcat(*[values[s] for s in group]) for group in DIAGNOSTICS.values()]
     return ca.Function("controller", vectors, outs, list(CONTROLLER_INPUTS),

@@ -43,16 +43,20 @@ _DISTURBANCES = ("gaussian", "none")
 
 
 def _check_table(section: str, data: Any, allowed: Mapping[str, bool]) -> Mapping[str, Any]:
-    """Refuse non-tables, unknown keys and missing required keys (allowed: name → required)."""
+    """Refuse non-tables, unknown keys and missing required keys (allowed: name → required).
+
+    ``section`` is the dotted path of the table ("" for the top level of the file).
+    """
     if not isinstance(data, Mapping):
-        raise ScenarioError(section, "a table", type(data).__name__)
+        raise ScenarioError(section or "scenario", "a table", type(data).__name__)
+    prefix = f"{section}." if section else ""
     for key in data:
         if key not in allowed:
-            raise ScenarioError(f"{section}.{key}", f"one of {', '.join(allowed)}",
+            raise ScenarioError(f"{prefix}{key}", f"one of {', '.join(allowed)}",
                                 detail="unknown field")
     for key, required in allowed.items():
         if required and key not in data:
-            raise ScenarioError(f"{section}.{key}", "a value", detail="missing")
+            raise ScenarioError(f"{prefix}{key}", "a value", detail="missing")
     return data
 
 
@@ -216,7 +220,7 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":
         """Validate and build from a parsed TOML document."""
-        _check_table("scenario", data, {
+        _check_table("", data, {
             "name": True, "description": False, "assumptions": False, "physical": True,
             "gains": True, "reference": True, "initial": False, "disturbance": False,
             "simulation": False})

@@ -55,7 +55,8 @@ def casadi_sinc(x):
     small = ca.fabs(x) < 1e-4
     x_safe = ca.if_else(small, 1.0, x)
     taylor = 1 - x**2 / 6 + x**4 / 120
-    return ca.if_else(small, taylor, ca.sin(x_safe) / x_safe)
+    # sin(x) itself (not sin(x_safe)), so that a sin(x) elsewhere is shared with it
+    return ca.if_else(small, taylor, ca.sin(x) / x_safe)
 
 
 #: Name printed by :class:`CasadiPrinter` → the CasADi callable it resolves to.
@@ -96,6 +97,19 @@ class CasadiPrinter(LambdaPrinter):
 
     def _print_Pi(self, expr):
         return "pi"
+
+    def _print_NumberSymbol(self, expr):
+        # E, EulerGamma, GoldenRatio, Catalan, ...: their nearest double, exactly
+        return repr(float(expr))
+
+    def _print_Exp1(self, expr):
+        return repr(float(expr))
+
+    def _refuse(self, expr):
+        raise TranslationError(f"the constant {expr} has no finite CasADi translation")
+
+    _print_Infinity = _print_NegativeInfinity = _print_ComplexInfinity = _refuse
+    _print_NaN = _print_ImaginaryUnit = _refuse
 
     def _print_Abs(self, expr):
         return f"fabs({self._print(expr.args[0])})"

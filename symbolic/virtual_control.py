@@ -3,13 +3,15 @@
 α2 of (14) is the integral ∫₀¹ cos(−arctan(k1 S12 v_r) + η S13) dη.  Its closed
 form is
 
-    α2 = [sin(S13 − φ) + sin φ] / S13 = sinc(S13/2) · cos(S13/2 − φ),
-    φ = arctan(k1 S12 v_r),
+    α2 = [sin(S13 − φ) + sin φ] / S13 = sinc(S13/2) · cos(S13/2 − φ)
+       = sinc(S13/2) · (cos(S13/2) + a sin(S13/2)) / √(1 + a²),
+    φ = arctan a,  a = k1 S12 v_r,
 
-by the sum-to-product identity.  The second form has no division: SymPy's
-``sinc`` is entire (sinc(0) = 1) and the CasADi translator evaluates it with a
-Taylor branch near zero, so α2 is finite, exact in the limit S13 → 0 and
-smooth for automatic differentiation.
+by the sum-to-product identity and cos φ = 1/√(1+a²), sin φ = a/√(1+a²).
+The last form has no division by S13: SymPy's ``sinc`` is entire
+(sinc(0) = 1) and the CasADi translator evaluates it with a Taylor branch near
+zero, so α2 is finite, exact in the limit S13 → 0 and smooth for automatic
+differentiation; it needs one sine–cosine pair of S13/2 and no arctangent.
 
 Examples
 --------
@@ -50,15 +52,16 @@ def eq14_alpha2_integral() -> sp.Integral:
 
 
 def eq14_alpha2() -> sp.Expr:
-    """α2 of (14) in closed form, sinc(S13/2) cos(S13/2 − arctan(k1 S12 v_r)).
+    """α2 of (14) in closed form, sinc(S13/2) (cos(S13/2) + a sin(S13/2)) / √(1 + a²), a = k1 S12 v_r.
 
     Examples
     --------
-    >>> eq14_alpha2().has(sp.sinc)
-    True
+    >>> eq14_alpha2().has(sp.sinc), eq14_alpha2().has(sp.atan)
+    (True, False)
     """
-    phi = sp.atan(k1 * S12 * v_r)
-    return sp.sinc(S13 / 2) * sp.cos(S13 / 2 - phi)
+    a = k1 * S12 * v_r
+    half = S13 / 2
+    return sp.sinc(half) * (sp.cos(half) + a * sp.sin(half)) / sp.sqrt(1 + a**2)
 
 
 def eq14_h1() -> sp.Expr:

@@ -1,0 +1,189 @@
+"""Tests of :mod:`dsclab.design.scenario`: the paper scenario, validation, round trip, disturbance."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import tomllib
+from importlib.resources import files
+
+import numpy as np
+import pytest
+
+from dsclab.design.errors import ScenarioError
+from dsclab.design.scenario import Disturbance, Scenario
+
+PAPER_TOML = (files("dsclab.design") / "scenarios" / "paper.toml").read_text(encoding="utf-8")
+
+
+# --- the paper's Section IV ------------------------------------------------------------
+
+SECTION_IV = {
+    "physical.R": 0.75, "physical.d": 0.3, "physical.r": 0.15, "physical.m_c": 30.0,
+    "physical.m_w": 1.0, "physical.I_c": 15.625, "physical.I_w": 0.005, "physical.I_m": 0.0025,
+    "physical.d11": 5.0, "physical.d22": 5.0,
+    "physical.ra1": 2.5, "physical.ra2": 2.5, "physical.la1": 0.048, "physical.la2": 0.048,
+    "physical.ke1": 0.02, "physical.ke2": 0.02, "physical.kt1": 0.2613, "physical.kt2": 0.2613,
+    "physical.n1": 62.55, "physical.n2": 62.55,
+    "gains.k1": 3.0, "gains.k2": 3.0, "gains.k3": 2.0, "gains.k4": 2.0, "gains.k5": 2.0,
+    "gains.gamma1": 5.0, "gains.gamma2": 5.0, "gains.gamma3": 1e-5, "gains.gamma4": 1e-10,
+    "gains.sigma1": 0.001, "gains.sigma2": 0.001, "gains.sigma3": 0.001, "gains.sigma4": 0.001,
+    "gains.tau2": 0.01, "gains.tau3": 0.01,
+    "initial.robot": (1.5, 1.5, math.pi / 2), "initial.reference": (2.0, 2.0, 0.0),
+    "initial.ahat": (0.0, 0.0, 0.0, 0.0),
+    "disturbance.kind": "gaussian", "disturbance.variance": 0.5,
+    "simulation.duration": 60.0,
+}
+
+
+def _get(obj, dotted: str):
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+@pytest.mark.parametrize(("field", "value"), SECTION_IV.items(), ids=list(SECTION_IV))
+def test_paper_scenario_has_section_iv_values(field, value):
+    # A decimal literal parsed from TOML is the same double as the same Python literal,
+    # so exact equality is the right check.
+    assert _get(Scenario.paper(), field) == value
+
+
+def test_paper_scenario_reference_segments():
+    segments = Scenario.paper().reference.segments
+    assert [(s.t_start, s.t_end) for s in segments] == [
+        (0.0, 5.0), (5.0, 10.0), (10.0, 15.0), (15.0, 30.0), (30.0, 45.0), (45.0, 50.0),
+        (50.0, 60.0)]
+    assert [s.omega_gain for s in segments] == [0.0, 0.0, 0.0, 0.2, -0.2, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("name", ["paper", "paper-noise-free"])
+def test_toml_round_trip_gives_equal_scenario(name, tmp_path):
+    scenario = Scenario.load(name)
+    assert Scenario.from_dict(tomllib.loads(scenario.to_toml())) == scenario
+    path = tmp_path / "round-trip.toml"
+    scenario.to_toml(path)
+    assert Scenario.load(path) == scenario
+
+
+def test_paper_noise_free_only_switches_off_the_disturbance():
+    paper, quiet = Scenario.load("paper"), Scenario.load("paper-noise-free")
+    assert quiet.disturbance.kind == "none"
+    assert quiet.name == "paper-noise-free"
+    for f in dataclasses.fields(Scenario):
+        if f.name not in ("name", "disturbance"):
+            assert getattr(quiet, f.name) == getattr(paper, f.name), f.name
+    np.testing.assert_array_equal(quiet.disturbance.sample(np.arange(10) * 1e-3),
+                                  np.zeros((2, 10)))
+
+
+# --- invalid scenario files ------------------------------------------------------------
+
+def _sub(pattern: str, repl: str):
+    """A mutation of the TOML text that must match exactly once (guards the test itself)."""
+    def mutate(text: str) -> str:
+        out, n = re.subn(pattern, repl, text, flags=re.MULTILINE)
+        assert n == 1, f"mutation {pattern!r} matched {n} times"
+        return out
+    return mutate
+
+
+def _append(extra: str):
+    return lambda text: text + extra
+
+
+BAD = [
+    ("missing-k3", _sub(r"^k3 = 2\.0\n", ""), "gains.k3"),
+    ("missing-physical", _sub(r"^\[physical\]\n(?:.+\n)+?\n", ""), "physical"),
+    ("unknown-gain", _sub(r"^\[gains\]\n", "[gains]\nk9 = 1\n"), "gains.k9"),
+    ("unknown-table", _append("\n[extras]\nfoo = 1\n"), "extras"),
+    ("unknown-segment-key", _sub(r"^omega_gain = 0\.2\n", "omega_gain = 0.2\nomega_gian = 1\n"),
+     "reference.segments[3].omega_gian"),
+    ("k1-string", _sub(r"^k1 = 3\.0$", 'k1 = "three"'), "gains.k1"),
+    ("k1-bool", _sub(r"^k1 = 3\.0$", "k1 = true"), "gains.k1"),
+    ("robot-two-numbers", _sub(r"^robot = .*$", "robot = [1, 2]"), "initial.robot"),
+    ("robot-string-element", _sub(r"^robot = .*$", 'robot = [1.5, "x", 0.0]'), "initial.robot[1]"),
+    ("name-not-string", _sub(r'^name = "paper"$', "name = 3"), "name"),
+    ("tau2-zero", _sub(r"^tau2 = 0\.01$", "tau2 = 0"), "gains.tau2"),
+    ("tau2-negative", _sub(r"^tau2 = 0\.01$", "tau2 = -0.01"), "gains.tau2"),
+    ("la1-zero", _sub(r"^la1 = 0\.048$", "la1 = 0"), "physical.la1"),
+    ("k2-nan", _sub(r"^k2 = 3\.0$", "k2 = nan"), "gains.k2"),
+    ("k2-inf", _sub(r"^k2 = 3\.0$", "k2 = inf"), "gains.k2"),
+    ("kt1-minus-inf", _sub(r"^kt1 = 0\.2613$", "kt1 = -inf"), "physical.kt1"),
+    ("integrator", _sub(r'^integrator = "rk4"$', 'integrator = "euler"'), "simulation.integrator"),
+    ("dt-zero", _sub(r"^dt = 0\.001$", "dt = 0"), "simulation.dt"),
+    ("disturbance-kind", _sub(r'^kind = "gaussian"$', 'kind = "uniform"'), "disturbance.kind"),
+    ("variance-negative", _sub(r"^variance = 0\.5$", "variance = -0.5"), "disturbance.variance"),
+    ("seed-negative", _sub(r"^seed = 0$", "seed = -1"), "disturbance.seed"),
+    ("t_end-before-t_start", _sub(r"^t_end = 5\.0$", "t_end = 0.0"), "reference.segments[0].t_end"),
+    ("t_end-equal-t_start", _sub(r"^t_end = 10\.0$", "t_end = 5.0"), "reference.segments[1].t_end"),
+    ("non-contiguous", _sub(r"^t_start = 5\.0$", "t_start = 6.0"), "reference.segments[1].t_start"),
+    ("not-starting-at-0", _sub(r"^t_start = 0\.0$", "t_start = 1.0"),
+     "reference.segments[0].t_start"),
+    ("invalid-toml", _sub(r"^k1 = 3\.0$", "k1 = = 3.0"), "bad.toml"),
+]
+
+
+@pytest.mark.parametrize(("mutate", "field"), [(m, f) for _, m, f in BAD],
+                         ids=[name for name, _, _ in BAD])
+def test_bad_scenario_file_is_refused(tmp_path, mutate, field):
+    path = tmp_path / "bad.toml"
+    path.write_text(mutate(PAPER_TOML), encoding="utf-8")
+    with pytest.raises(ScenarioError) as info:
+        Scenario.load(path)
+    err = info.value
+    assert isinstance(err, ValueError)
+    message = str(err)
+    assert "\n" not in message and "\r" not in message, message
+    assert message.startswith(f"{field}:") or field in message, message
+    if field != "bad.toml":
+        assert err.field == field
+
+
+def test_unmodified_paper_file_loads(tmp_path):
+    """The mutations above start from a file that is itself valid."""
+    path = tmp_path / "bad.toml"
+    path.write_text(PAPER_TOML, encoding="utf-8")
+    assert Scenario.load(path) == Scenario.paper()
+
+
+# --- disturbance -----------------------------------------------------------------------
+
+def test_disturbance_same_seed_same_sequence():
+    t = np.arange(2000) * 1e-3
+    first, again = Disturbance(seed=7).sample(t), Disturbance(seed=7).sample(t)
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first, Disturbance(seed=8).sample(t))
+
+
+def test_disturbance_is_held_over_each_interval():
+    t = np.arange(1000) * 1e-3
+    tau = Disturbance(seed=3, hold=0.01).sample(t)           # 10 samples per hold interval
+    blocks = tau.reshape(2, 100, 10)
+    np.testing.assert_array_equal(blocks, np.repeat(blocks[:, :, :1], 10, axis=2))
+    assert np.all(np.diff(blocks[:, :, 0], axis=1) != 0)     # a new draw in every interval
+
+
+def test_disturbance_does_not_depend_on_the_step():
+    d = Disturbance(seed=0)                                   # hold = 1 ms
+    fine = d.sample(np.arange(240_001) * 0.25e-3)             # 60 s at dt = 0.25 ms
+    coarse = d.sample(np.arange(60_001) * 1e-3)               # 60 s at dt = 1 ms
+    np.testing.assert_array_equal(fine[:, ::4], coarse)
+
+
+def test_disturbance_statistics():
+    n = 100_000
+    tau = Disturbance(seed=0, variance=0.5).sample(np.arange(n) * 1e-3)
+    # n independent N(0, 0.5) draws per wheel: the standard error of the sample variance is
+    # 0.5·√(2/n) ≈ 2.2e-3 and of the mean √(0.5/n) ≈ 2.2e-3; 0.012 is ~5 standard errors.
+    np.testing.assert_allclose(tau.var(axis=1), [0.5, 0.5], rtol=0, atol=0.012)
+    np.testing.assert_allclose(tau.mean(axis=1), [0.0, 0.0], rtol=0, atol=0.012)
+    # Independent wheels: |correlation| below ~5/√n.
+    assert abs(np.corrcoef(tau)[0, 1]) < 5 / math.sqrt(n)
+
+
+@pytest.mark.parametrize("disturbance", [Disturbance(kind="none"), Disturbance(variance=0.0)],
+                         ids=["kind-none", "variance-0"])
+def test_disturbance_off_is_zero(disturbance):
+    np.testing.assert_array_equal(disturbance.sample(np.arange(5) * 1e-3), np.zeros((2, 5)))
