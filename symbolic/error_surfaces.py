@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .signals import S11, S12, S13, Sb13
+from .signals import S11, S12, Sb13
 from .symbols import (R, k1, omega_r, r, theta_r, v_r, vdot_r, x11, x12, x13,
                       x21, x22, x2f1, x2f2, x31, x32, x3f1, x3f2, x_r, y_r)
 
 __all__ = [
     "eq10_error_surface", "eq11_error_dynamics", "eq12_S13", "eq13_alpha1",
-    "eq13_S13_dot", "eq17_S2", "eq24_S3",
+    "eq13_heading_gain", "eq13_S13_dot", "eq17_S2", "eq24_S3",
 ]
 
 
@@ -72,6 +72,17 @@ def eq13_alpha1() -> sp.Expr:
     return (k1 * v_r**2 * sp.sin(Sb13) + k1 * S12 * vdot_r) / (1 + (k1 * S12 * v_r)**2)
 
 
+def eq13_heading_gain() -> sp.Expr:
+    """The factor 1 + k1 v_r S11 / (1 + (k1 S12 v_r)²) of (13), which h2 of (14) divides by.
+
+    Examples
+    --------
+    >>> eq13_heading_gain().subs(S11, 0)
+    1
+    """
+    return 1 + k1 * v_r * S11 / (1 + (k1 * S12 * v_r)**2)
+
+
 def eq13_S13_dot() -> sp.Expr:
     """Ṡ13 as printed in (13).
 
@@ -80,8 +91,7 @@ def eq13_S13_dot() -> sp.Expr:
     >>> eq13_S13_dot().has(omega_r)
     True
     """
-    gain = 1 + k1 * v_r * S11 / (1 + (k1 * S12 * v_r)**2)
-    return omega_r - r * (x21 - x22) / (2 * R) * gain + eq13_alpha1()
+    return omega_r - r * (x21 - x22) / (2 * R) * eq13_heading_gain() + eq13_alpha1()
 
 
 def eq17_S2() -> sp.Matrix:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from .error_surfaces import eq13_heading_gain
 from .regressors import eq19_Phi1
 from .signals import (S11, S12, S13, S21, S22, Sb13, alpha1, alpha2, h1, h2)
 from .symbols import (ahat1, ahat2, ahat3, delta1, k1, k2, k3, k4, omega_r,
@@ -83,9 +84,8 @@ def eq14_h2() -> sp.Expr:
     >>> eq14_h2().has(alpha2)
     True
     """
-    gain = 1 + k1 * v_r * S11 / (1 + (k1 * S12 * v_r)**2)
     return (ahat1 * alpha2 * v_r * S12 + ahat2 * (omega_r + alpha1) + k3 * S13
-            + sp.Rational(1, 2) * S13**3) / gain
+            + sp.Rational(1, 2) * S13**3) / eq13_heading_gain()
 
 
 def eq14_xbar2() -> sp.Matrix:

@@ -15,7 +15,6 @@ dsclab ...
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from importlib import metadata

@@ -109,6 +109,6 @@ def run_paper(scenario: Scenario, out: str | Path, *, progress: bool = False) ->
     seconds = time.perf_counter() - t0
     ctx.lines.append("")
     ctx.lines.append(f"done in {seconds:.1f} s; outputs in {ctx.out}:")
-    ctx.lines += [f"  {k}" for k in ctx.files]
+    ctx.lines += [f"  {p}" for p in ctx.files.values()]
     (ctx.out / "summary.txt").write_text("\n".join(ctx.lines) + "\n", encoding="utf-8")
     return PaperResult(ctx.out, ctx.files, ctx.lines, seconds)

@@ -10,8 +10,6 @@ import pytest
 from dsclab.verify.cli import main
 from dsclab.verify.trace import SIGNALS, Trace
 
-PAPER_TOML = None
-
 
 def _paper_text():
     from pathlib import Path
