@@ -155,7 +155,7 @@ def main() -> int:
     t0 = time.perf_counter()
     tr_first = simulate(s_1ms)
     first_s = time.perf_counter() - t0
-    lib = Rollout.build(schedule).library
+    lib = Rollout.build(schedule).binary
     first = {"seconds": first_s, "native": bool(tr_first.meta["native"]),
              "cache_hit": bool(lib.cached), "compile_seconds": float(lib.compile_seconds),
              "setup_seconds": float(tr_first.meta["setup_seconds"]),

@@ -80,7 +80,7 @@ class Rollout:
         One step (SX, uncompiled) and ``chunk`` steps (compiled when possible).
     outputs_fn : casadi.Function
         ``Y = outputs(t, X, p)`` (compiled), for integrators other than RK4.
-    library : CompiledLibrary
+    binary : CompiledLibrary
         Where the compiled functions come from.
     """
 
@@ -89,7 +89,7 @@ class Rollout:
     chunk_fn: ca.Function
     outputs_fn: ca.Function
     closed_loop: ca.Function
-    library: CompiledLibrary
+    binary: CompiledLibrary
 
     @classmethod
     def build(cls, schedule: Schedule, *, chunk: int = DEFAULT_CHUNK,

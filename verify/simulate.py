@@ -143,12 +143,12 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     t0 = time.perf_counter()
     if opts.integrator == "rk4":
         roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm)
-        meta.update(native=roll.library.native, compile_seconds=roll.library.compile_seconds)
+        meta.update(native=roll.binary.native, compile_seconds=roll.binary.compile_seconds)
         runner = _rk4_chunks(roll, p, dt, t, tau_d, X, Y)
         outputs = roll.outputs_fn
     else:
         roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm)
-        meta.update(native=False, compile_seconds=roll.library.compile_seconds)
+        meta.update(native=False, compile_seconds=roll.binary.compile_seconds)
         runner = _cvodes_chunks(scenario, p, t, tau_d, X, chunk)
         outputs = roll.outputs_fn
     t_run = time.perf_counter()
