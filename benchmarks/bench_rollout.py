@@ -69,7 +69,7 @@ from scipy.integrate import solve_ivp  # noqa: E402
 from dsclab.design.functions import N_X, X_LAYOUT, closed_loop_function  # noqa: E402
 from dsclab.design.scenario import Scenario  # noqa: E402
 from dsclab.verify.rollout import Rollout  # noqa: E402
-from dsclab.verify.simulate import (X_NAMES, initial_state, parameter_vector,  # noqa: E402
+from dsclab.verify.simulation import (X_NAMES, initial_state, parameter_vector,  # noqa: E402
                                     simulate)
 
 DURATION = 60.0

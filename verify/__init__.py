@@ -8,7 +8,7 @@ True
 """
 
 from .errors import CompilerWarning, DivergenceError, DsclabWarning
-from .simulate import simulate
+from .simulation import simulate
 from .trace import Trace
 
 __all__ = ["simulate", "Trace", "DivergenceError", "DsclabWarning", "CompilerWarning"]

@@ -4,7 +4,7 @@ One RK4 step is built in CasADi SX from :func:`dsclab.design.functions.closed_lo
 (so common subexpressions of the four stages and the diagnostics are shared),
 then repeated ``chunk`` times with ``mapaccum`` and compiled to C.  The whole
 run is the chunk function applied ``n_chunks`` times (:meth:`Rollout.full`),
-one CasADi Function; :func:`dsclab.verify.simulate.simulate` calls the chunks
+one CasADi Function; :func:`dsclab.verify.simulation.simulate` calls the chunks
 one by one so that it can show progress and stop at the first divergence.
 
 Inputs of the chunk function ``rk4_chunk(X0[18], q[40], E[3×K]) -> (X[18×K], Y[17×K])``:

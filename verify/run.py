@@ -19,7 +19,7 @@ from pathlib import Path
 
 from ..design.scenario import Scenario
 from .errors import DivergenceError
-from .simulate import simulate
+from .simulation import simulate
 from .trace import Trace
 
 __all__ = ["RunResult", "run_simulation", "write_json"]

@@ -274,7 +274,7 @@ def test_compare_curves_argument_overrides_the_default(curves):
 @pytest.fixture(scope="module")
 def noise_free():
     from dsclab.design.scenario import Scenario
-    from dsclab.verify.simulate import simulate
+    from dsclab.verify.simulation import simulate
     return simulate(Scenario.load("paper-noise-free"))
 
 

@@ -5,7 +5,7 @@ import pytest
 
 from dsclab.design.scenario import Scenario
 from dsclab.verify.errors import DivergenceError
-from dsclab.verify.simulate import initial_state, simulate
+from dsclab.verify.simulation import initial_state, simulate
 
 
 @pytest.fixture(scope="module")
