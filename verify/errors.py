@@ -43,7 +43,5 @@ class DivergenceError(RuntimeError):
     def __init__(self, *, time: float, signal: str, value: float, bound: float, hint: str,
                  partial=None):
         self.time, self.signal, self.value, self.bound, self.partial = time, signal, value, bound, partial
-        what = "is not finite" if value != value else f"exceeds the bound {bound:g}"
-        if value == value and abs(value) == float("inf"):
-            what = f"exceeds the bound {bound:g}"
+        what = "is not finite" if value != value else f"exceeds the bound {bound:g}"  # NaN != NaN
         super().__init__(f"diverged at t = {time:g} s: {signal} = {value:g} {what}; {hint}")

@@ -141,32 +141,37 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
             "duration": opts.duration, "noise": scenario.disturbance.kind != "none",
             "seed": scenario.disturbance.seed}
     t0 = time.perf_counter()
-    if opts.integrator == "rk4":
-        roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm)
-        meta.update(native=roll.binary.native, compile_seconds=roll.binary.compile_seconds)
+    # cvodes uses the compiled outputs function of the same build (cached on disk)
+    roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm)
+    rk4 = opts.integrator == "rk4"
+    meta.update(native=rk4 and roll.binary.native, compile_seconds=roll.binary.compile_seconds)
+    if rk4:
         runner = _rk4_chunks(roll, p, dt, t, tau_d, X, Y)
-        outputs = roll.outputs_fn
     else:
-        roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm)
-        meta.update(native=False, compile_seconds=roll.binary.compile_seconds)
         runner = _cvodes_chunks(scenario, p, t, tau_d, X, chunk)
-        outputs = roll.outputs_fn
+        mapped: dict[int, ca.Function] = {}
+    outputs = roll.outputs_fn
+
+    def diverged(k: int, name: str, value: float) -> DivergenceError:
+        meta["diverged"] = {"time": float(t[k]), "signal": name, "value": value}
+        partial = _to_trace(t[:k], X[:, :k], Y[:, :k], tau_d[:, :k], meta)
+        return DivergenceError(time=float(t[k]), signal=name, value=value,
+                               bound=opts.max_abs, hint=_HINT, partial=partial)
+
     t_run = time.perf_counter()
     bar = _progress(progress, opts.duration, f"simulate {scenario.name} ({opts.integrator})")
     try:
         for start, stop in runner:
-            if opts.integrator != "rk4":
-                Y[:, start:stop] = np.asarray(outputs.map(stop - start)(
-                    t[start:stop], X[:, start:stop], p))
+            if not rk4:
+                m = stop - start
+                if m not in mapped:
+                    mapped[m] = outputs.map(m)
+                Y[:, start:stop] = np.asarray(mapped[m](t[start:stop], X[:, start:stop], p))
             bad = _first_bad(X[:, start + 1:stop + 1], Y[:, start:stop], opts.max_abs)
             if bad is not None:
                 j, name, value = bad
                 # column j of X is sample start+1+j; of Y, sample start+j
-                k = start + j + (1 if name in X_NAMES else 0)
-                meta["diverged"] = {"time": float(t[k]), "signal": name, "value": value}
-                partial = _to_trace(t[:k], X[:, :k], Y[:, :k], tau_d[:, :k], meta)
-                raise DivergenceError(time=float(t[k]), signal=name, value=value,
-                                      bound=opts.max_abs, hint=_HINT, partial=partial)
+                raise diverged(start + j + (1 if name in X_NAMES else 0), name, value)
             if bar is not None:
                 bar.update(round((stop - start) * dt, 6))
     finally:
@@ -175,9 +180,7 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     Y[:, n] = np.asarray(outputs(t[n], X[:, n], p)).ravel()
     bad = _first_bad(X[:, n:], Y[:, n:], opts.max_abs)
     if bad is not None:
-        raise DivergenceError(time=float(t[n]), signal=bad[1], value=bad[2],
-                              bound=opts.max_abs, hint=_HINT,
-                              partial=_to_trace(t[:n], X[:, :n], Y[:, :n], tau_d[:, :n], meta))
+        raise diverged(n, bad[1], bad[2])
     meta["run_seconds"] = time.perf_counter() - t_run
     meta["setup_seconds"] = t_run - t0
     return _to_trace(t, X, Y, tau_d, meta)

@@ -120,3 +120,19 @@ def test_chunking_does_not_change_the_result():
     b = simulate(s, chunk=64)  # 500 steps: 7 full chunks + a padded one
     np.testing.assert_array_equal(a.x1, b.x1)
     np.testing.assert_array_equal(a.u, b.u)
+
+
+def test_first_bad_names_the_signal_and_column():
+    """The detector reports the first bad column and the row's readable name; NaN says 'not finite'."""
+    import sys
+    sim = sys.modules["dsclab.verify.simulation"]
+    X = np.zeros((18, 5))
+    Y = np.zeros((17, 5))
+    Y[0, 3] = 2e6            # u1 too large at column 3
+    X[5, 2] = np.nan          # ia1 not finite earlier, at column 2
+    j, name, value = sim._first_bad(X, Y, 1e6)
+    assert (j, name) == (2, "x3[0] (ia1)") and np.isnan(value)
+    msg = str(DivergenceError(time=0.1, signal=name, value=value, bound=1e6, hint="h"))
+    assert "is not finite" in msg and "x3[0] (ia1)" in msg
+    X[5, 2] = 0.0
+    assert sim._first_bad(X, Y, 1e6)[:2] == (3, "u[0] (u1)")
