@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import sympy as sp
 
+from .checking import Finding, Verdict, check, matrix_identity
 from .symbols import (k_e1, k_e2, k_t1, k_t2, l_a1, l_a2, n1, n2, r_a1, r_a2,
                       u1, u2, x21, x22, x31, x32)
 
 __all__ = [
     "K_T", "K_E", "R_a", "L_a", "N", "eq3_motor", "eq4_gear", "eq5_torque",
     "eq5_voltage", "eq8_actuator", "thetadot_m", "iadot", "tau_wheel",
+    "check_eq5", "check_eq8",
 ]
 
 #: Motor-side angular velocities θ̇_m and current derivatives, used by (3)-(5).
@@ -124,3 +126,43 @@ def eq8_actuator() -> sp.Matrix:
     x2 = sp.Matrix([x21, x22])
     x3 = sp.Matrix([x31, x32])
     return L_a().inv() * (u - R_a() * x3 - N() * K_E() * x2)
+
+
+# --- checks ------------------------------------------------------------------
+
+@check("eq5", claim="(5) follows from the motor model (3) and the gear relations (4)",
+       method="substitute θ̇_m = N z and τ = N τ_m of (4) into (3); compare entry by entry",
+       expect="holds", order=5.0)
+def check_eq5(*, torque: sp.Matrix | None = None, voltage: sp.Matrix | None = None) -> Finding:
+    """(5) from (3) and (4).
+
+    Examples
+    --------
+    >>> check_eq5().verdict.value
+    'holds'
+    """
+    torque = eq5_torque() if torque is None else torque
+    voltage = eq5_voltage() if voltage is None else voltage
+    gear = eq4_gear()
+    tau_m, u = eq3_motor()
+    derived_tau = tau_wheel.subs(gear)             # τ_j = n_j τ_mj
+    derived_u = u.subs(gear)                       # θ̇_mj = n_j v_j
+    f = matrix_identity(sp.Matrix.vstack(torque, voltage), sp.Matrix.vstack(derived_tau, derived_u))
+    return f if f.verdict != Verdict.HOLDS else Finding(
+        Verdict.HOLDS, "τ = N K_T i_a and u = R_a i_a + L_a i̇_a + N K_E z equal (3) with (4) "
+                       "substituted, entry by entry")
+
+
+@check("eq8", claim="(8) is the voltage equation of (5) solved for i̇_a with x2 = z, x3 = i_a",
+       method="solve (5) for i̇_a symbolically and compare with (8)", expect="holds", order=8.0)
+def check_eq8(*, printed: sp.Matrix | None = None) -> Finding:
+    """(8) from (5).
+
+    Examples
+    --------
+    >>> check_eq8().verdict.value
+    'holds'
+    """
+    printed = eq8_actuator() if printed is None else printed
+    sol = sp.solve(list(eq5_voltage() - sp.Matrix([u1, u2])), list(iadot), dict=True)[0]
+    return matrix_identity(printed, sp.Matrix([sol[iadot[0]], sol[iadot[1]]]))

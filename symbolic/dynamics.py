@@ -12,13 +12,14 @@ from __future__ import annotations
 import sympy as sp
 
 from .actuator import eq5_torque
+from .checking import Finding, Verdict, check, fmt, inequality, is_zero, matrix_identity
 from .kinematics import theta_dot
 from .symbols import (I_c, I_m, I_w, R, d, d11, d22, m_c, m_w, r, tau_d1,
                       tau_d2, x21, x22)
 
 __all__ = [
     "eq2_m", "eq2_I", "eq2_m11", "eq2_m12", "eq2_M", "eq2_C", "eq2_D",
-    "eq2_tau_d", "eq7_dynamics",
+    "eq2_tau_d", "eq7_dynamics", "check_property_M", "check_eq7",
 ]
 
 
@@ -68,15 +69,19 @@ def eq2_m12() -> sp.Expr:
     return sp.Rational(1, 4) * r**2 / R**2 * (eq2_m() * R**2 - eq2_I())
 
 
-def eq2_M() -> sp.Matrix:
+def eq2_M(*, m11: sp.Expr | None = None, m12: sp.Expr | None = None) -> sp.Matrix:
     """Inertia matrix M = [[m11, m12], [m12, m11]], (2).
+
+    ``m11``, ``m12`` replace the entries of M of (2) (e.g. by the symbols
+    ``symbols.m11``, ``symbols.m12`` for checks that hold for every symmetric M).
 
     Examples
     --------
     >>> eq2_M().shape
     (2, 2)
     """
-    m11, m12 = eq2_m11(), eq2_m12()
+    m11 = eq2_m11() if m11 is None else m11
+    m12 = eq2_m12() if m12 is None else m12
     return sp.Matrix([[m11, m12], [m12, m11]])
 
 
@@ -119,8 +124,11 @@ def eq2_tau_d() -> sp.Matrix:
     return sp.Matrix([tau_d1, tau_d2])
 
 
-def eq7_dynamics() -> sp.Matrix:
+def eq7_dynamics(*, m11: sp.Expr | None = None, m12: sp.Expr | None = None) -> sp.Matrix:
     """ẋ2 = M⁻¹(−C(ẋ1) x2 − D x2 − τ_d + N K_T x3), (7).
+
+    ``m11``, ``m12`` replace the entries of M of (2) (e.g. by the symbols
+    ``symbols.m11``, ``symbols.m12`` for checks that hold for every symmetric M).
 
     Examples
     --------
@@ -130,7 +138,65 @@ def eq7_dynamics() -> sp.Matrix:
     """
     x2 = sp.Matrix([x21, x22])
     rhs = -eq2_C() * x2 - eq2_D() * x2 - eq2_tau_d() + eq5_torque()
-    m11, m12 = eq2_m11(), eq2_m12()
+    m11 = eq2_m11() if m11 is None else m11
+    m12 = eq2_m12() if m12 is None else m12
     # M⁻¹ of the symmetric 2×2 M, kept in m11, m12 (SymPy's inv() would expand it).
     M_inv = sp.Matrix([[m11, -m12], [-m12, m11]]) / (m11**2 - m12**2)
     return M_inv * rhs
+
+
+# --- checks ------------------------------------------------------------------
+
+@check("property-M", claim="Property: the inertia matrix M of (2) is symmetric and positive "
+                           "definite, for every positive value of the physical parameters",
+       method="symmetry by structure; positive definiteness by certificate: the eigenvalues "
+              "m11 ± m12 expand to sums of positive terms (no numbers assumed)",
+       expect="holds", order=2.5)
+def check_property_M(*, M: sp.Matrix | None = None) -> Finding:
+    """The Property of Section II for M of (2).
+
+    Examples
+    --------
+    >>> check_property_M().verdict.value
+    'holds'
+    """
+    M = eq2_M() if M is None else sp.Matrix(M)
+    if not is_zero(M[0, 1] - M[1, 0]):
+        return Finding(Verdict.REFUTED, f"M is not symmetric: m12 − m21 = {fmt(M[0, 1] - M[1, 0])}",
+                       counterexample=None)
+    a, b, c = M[0, 0], M[0, 1], M[1, 1]
+    # eigenvalue certificate for the persymmetric case m22 = m11: λ = m11 ± m12
+    if is_zero(a - c):
+        lam = [sp.expand(a + b), sp.expand(a - b)]
+        if all(v.is_positive for v in lam):
+            return Finding(Verdict.HOLDS,
+                           f"M = Mᵀ; eigenvalues m11 + m12 = {fmt(lam[0])} and m11 − m12 = "
+                           f"{fmt(lam[1])} are sums of positive terms")
+    # otherwise: leading minors, certificate or numeric search for a negative one
+    for name, minor in (("m11", a), ("det M", sp.expand(a * c - b**2))):
+        if not sp.expand(minor).is_positive:
+            f = inequality(minor, what=name, atol=0.0)
+            if f.verdict == Verdict.REFUTED:
+                return Finding(Verdict.REFUTED, f"{name} ≤ 0 for some positive parameters: "
+                               + f.evidence, counterexample=f.counterexample)
+            return Finding(Verdict.NUMERIC_ONLY, f"{name} > 0 not proved: " + f.evidence)
+    return Finding(Verdict.HOLDS, "M = Mᵀ and its leading minors are sums of positive terms")
+
+
+@check("eq7", claim="(7) is (2) solved for ż with τ = N K_T i_a of (5) and x2 = z, x3 = i_a",
+       method="solve M ż = N K_T x3 − C(ẋ1) x2 − D x2 − τ_d symbolically and compare with (7)",
+       expect="holds", order=7.0)
+def check_eq7(*, printed: sp.Matrix | None = None) -> Finding:
+    """(7) from (2) and (5).
+
+    Examples
+    --------
+    >>> check_eq7().verdict.value
+    'holds'
+    """
+    printed = eq7_dynamics() if printed is None else printed
+    zdot = sp.Matrix(sp.symbols("zdot1 zdot2", real=True))
+    x2 = sp.Matrix([x21, x22])
+    residual = eq5_torque() - (eq2_M() * zdot + eq2_C() * x2 + eq2_D() * x2 + eq2_tau_d())
+    sol = sp.solve(list(residual), list(zdot), dict=True)[0]
+    return matrix_identity(printed, sp.Matrix([sol[zdot[0]], sol[zdot[1]]]))

@@ -11,13 +11,16 @@ from __future__ import annotations
 
 import sympy as sp
 
+from .checking import Finding, check, identity, matrix_identity
+from .kinematics import eq6_kinematics
+from .reference import eq9_reference
 from .signals import S11, S12, Sb13
 from .symbols import (R, k1, omega_r, r, theta_r, v_r, vdot_r, x11, x12, x13,
                       x21, x22, x2f1, x2f2, x31, x32, x3f1, x3f2, x_r, y_r)
 
 __all__ = [
     "eq10_error_surface", "eq11_error_dynamics", "eq12_S13", "eq13_alpha1",
-    "eq13_heading_gain", "eq13_S13_dot", "eq17_S2", "eq24_S3",
+    "eq13_heading_gain", "eq13_S13_dot", "eq17_S2", "eq24_S3", "check_eq11", "check_eq13",
 ]
 
 
@@ -114,3 +117,52 @@ def eq24_S3() -> sp.Matrix:
     x32 - x3f2
     """
     return sp.Matrix([x31 - x3f1, x32 - x3f2])
+
+
+# --- checks ------------------------------------------------------------------
+
+def _error_surface_inverse() -> dict:
+    """x_r, y_r, θ_r in terms of (S11, S12, S̄13) and x1: the inverse of (10)."""
+    c, s = sp.cos(x13), sp.sin(x13)
+    return {x_r: x11 + c * S11 - s * S12, y_r: x12 + s * S11 + c * S12, theta_r: x13 + Sb13}
+
+
+@check("eq11", claim="(11) is the time derivative of the error surface (10) along the "
+                     "kinematics (6) and the reference robot (9)",
+       method="differentiate (10) by the chain rule along (6), (9); express x_r, y_r, θ_r "
+              "through S11, S12, S̄13 (inverse of (10)); expand_trig and cancel",
+       expect="holds", order=11.0)
+def check_eq11(*, printed: sp.Matrix | None = None) -> Finding:
+    """(11) from (10), (6), (9).
+
+    Examples
+    --------
+    >>> check_eq11().verdict.value
+    'holds'
+    """
+    printed = eq11_error_dynamics() if printed is None else sp.Matrix(printed)
+    e = eq10_error_surface()
+    rates = dict(zip((x11, x12, x13), eq6_kinematics()))
+    rates.update(zip((x_r, y_r, theta_r), eq9_reference()))
+    derived = sp.Matrix([sum(sp.diff(ei, v) * dv for v, dv in rates.items()) for ei in e])
+    derived = derived.subs(_error_surface_inverse())
+    return matrix_identity(printed, derived)
+
+
+@check("eq13", claim="(13): Ṡ13 with S13 of (12), α1 included, follows from (11)",
+       method="differentiate S̄13 + arctan(k1 S12 v_r) along (11) with v̇_r; cancel the "
+              "rational difference", expect="holds", order=13.0)
+def check_eq13(*, printed: sp.Expr | None = None) -> Finding:
+    """(13) from (12) and (11).
+
+    Examples
+    --------
+    >>> check_eq13().verdict.value
+    'holds'
+    """
+    printed = eq13_S13_dot() if printed is None else printed
+    dyn = eq11_error_dynamics()
+    rates = {S11: dyn[0], S12: dyn[1], Sb13: dyn[2], v_r: vdot_r}
+    s13 = eq12_S13()
+    derived = sum(sp.diff(s13, v) * dv for v, dv in rates.items())
+    return identity(printed, derived, what="(13) − d/dt (12)")

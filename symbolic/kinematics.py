@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import sympy as sp
 
+from .checking import Finding, Verdict, check, matrix_identity
 from .symbols import R, r, x13, x21, x22
 
-__all__ = ["eq1_J", "eq6_kinematics", "theta_dot"]
+__all__ = ["eq1_J", "eq6_kinematics", "theta_dot", "rolling_kinematics", "check_eq6"]
 
 
 def eq1_J(theta: sp.Expr = x13) -> sp.Matrix:
@@ -52,3 +53,45 @@ def theta_dot() -> sp.Expr:
     r*(x21 - x22)/(2*R)
     """
     return eq6_kinematics()[2]
+
+
+# --- checks ------------------------------------------------------------------
+
+def rolling_kinematics() -> sp.Matrix:
+    """q̇ solved from the wheel constraints: no side slip of P0 and pure rolling.
+
+    The constraints, with v = (ẋ cos θ + ẏ sin θ) the speed of P0 along the
+    heading: −ẋ sin θ + ẏ cos θ = 0, v + R θ̇ = r v1 (right wheel),
+    v − R θ̇ = r v2 (left wheel).
+
+    Examples
+    --------
+    >>> rolling_kinematics()[2]
+    r*(x21 - x22)/(2*R)
+    """
+    xd, yd, thd = sp.symbols("xdot ydot thetadot", real=True)
+    c, s = sp.cos(x13), sp.sin(x13)
+    along = xd * c + yd * s
+    sol = sp.solve([-xd * s + yd * c, along + R * thd - r * x21, along - R * thd - r * x22],
+                   [xd, yd, thd], dict=True)[0]
+    return sp.Matrix([sp.simplify(sol[v]) for v in (xd, yd, thd)])
+
+
+@check("eq6", claim="(6) ẋ1 = J(x1) x2, i.e. (1), follows from rolling without slipping of "
+                    "both wheels and no side slip of P0",
+       method="solve the three velocity constraints for q̇ and compare with J(q) z entry by "
+              "entry (symbolic)", expect="holds", order=6.0)
+def check_eq6(*, printed: sp.Matrix | None = None) -> Finding:
+    """(6) against the velocity constraints.
+
+    Examples
+    --------
+    >>> check_eq6().verdict.value
+    'holds'
+    """
+    printed = eq6_kinematics() if printed is None else printed
+    f = matrix_identity(printed, rolling_kinematics())
+    if f.verdict == Verdict.HOLDS:
+        return Finding(Verdict.HOLDS, "q̇ solved from −ẋ sinθ + ẏ cosθ = 0, v ± Rθ̇ = r v1,2 "
+                                      "equals J(q) z of (1)/(6) entry by entry")
+    return f

@@ -20,7 +20,7 @@ __all__ = [
     "S11", "S12", "Sb13", "S13", "alpha1", "alpha2", "h1", "h2",
     "xbar21", "xbar22", "x2fdot1", "x2fdot2", "S21", "S22",
     "xbar31", "xbar32", "x3fdot1", "x3fdot2", "S31", "S32",
-    "ahat1dot", "ahat2dot", "ahat3dot", "ahat4dot",
+    "ahat1dot", "ahat2dot", "ahat3dot", "ahat4dot", "y21", "y22", "y31", "y32",
 ]
 
 S11, S12, Sb13, S13 = sp.symbols("S11 S12 Sbar13 S13", real=True)
@@ -34,3 +34,6 @@ x3fdot1, x3fdot2 = sp.symbols("x3fdot1 x3fdot2", real=True)
 S31, S32 = sp.symbols("S31 S32", real=True)
 ahat1dot, ahat2dot, ahat3dot, ahat4dot = sp.symbols(
     "ahat1dot ahat2dot ahat3dot ahat4dot", real=True)
+
+#: Boundary-layer errors y2 = x2f − x̄2 (28) and y3 = x3f − x̄3 (29) of the stability analysis.
+y21, y22, y31, y32 = sp.symbols("y21 y22 y31 y32", real=True)

@@ -52,6 +52,9 @@ sigma1, sigma2, sigma3, sigma4 = _pos("sigma1 sigma2 sigma3 sigma4")
 tau2, tau3 = _pos("tau2 tau3")
 delta1, delta2 = _pos("delta1 delta2")
 
+# --- abstract entries of M, (2): for checks that hold for every symmetric M --
+m11, m12 = sp.Symbol("m11", positive=True), sp.Symbol("m12", real=True)
+
 # --- states (6)-(8) --------------------------------------------------------
 x11, x12, x13 = _real("x11 x12 x13")          # q = (x, y, theta)
 x21, x22 = _real("x21 x22")                   # z = (v1, v2), wheel angular velocities
@@ -68,6 +71,7 @@ ahat1, ahat2, ahat3, ahat4 = _real("ahat1 ahat2 ahat3 ahat4")
 x_r, y_r, theta_r = _real("x_r y_r theta_r")
 v_r = sp.Symbol("v_r", positive=True)         # Assumption 3: v_r > 0
 omega_r, vdot_r = _real("omega_r vdot_r")
+omegadot_r, vddot_r = _real("omegadot_r vddot_r")   # derivatives the stability analysis needs
 t = sp.Symbol("t", real=True)
 
 # --- ordered vectors: the calling convention -------------------------------

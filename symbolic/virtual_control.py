@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from .checking import Finding, Verdict, check, fmt, identity, inequality
 from .error_surfaces import eq13_heading_gain
 from .regressors import eq19_Phi1
 from .signals import (S11, S12, S13, S21, S22, Sb13, alpha1, alpha2, h1, h2)
@@ -34,7 +35,8 @@ from .symbols import (ahat1, ahat2, ahat3, delta1, k1, k2, k3, k4, omega_r,
 
 __all__ = [
     "eq14_alpha2", "eq14_alpha2_integral", "eq14_h1", "eq14_h2", "eq14_xbar2",
-    "eq21_xbar3", "eta",
+    "eq21_xbar3", "eta", "REMARK4_PSI", "check_eq14_alpha2", "check_eq36_sin", "check_eq14_h2",
+    "check_remark4",
 ]
 
 #: Integration variable of α2 in (14).
@@ -110,3 +112,142 @@ def eq21_xbar3() -> sp.Matrix:
     S2 = sp.Matrix([S21, S22])
     Phi1 = eq19_Phi1()
     return -k4 * S2 - ahat3 * Phi1 * Phi1.T * S2 / (2 * delta1**2)
+
+
+# --- checks ------------------------------------------------------------------
+
+def _sinc_as_ratio(expr: sp.Expr) -> sp.Expr:
+    return expr.replace(sp.sinc, lambda x: sp.sin(x) / x)
+
+
+@check("eq14-alpha2", claim="α2 of (14), ∫₀¹ cos(−arctan(k1 S12 v_r) + η S13) dη, equals "
+                            "dsclab's closed form sinc(S13/2)(cos(S13/2) + a sin(S13/2))/√(1+a²), "
+                            "a = k1 S12 v_r, including S13 = 0",
+       method="integrate symbolically (both branches of the Piecewise), expand_trig and cancel",
+       expect="holds", order=14.1)
+def check_eq14_alpha2(*, closed_form: sp.Expr | None = None) -> Finding:
+    """The closed form of α2 used by every numeric back end, against (14).
+
+    Examples
+    --------
+    >>> check_eq14_alpha2().verdict.value
+    'holds'
+    """
+    closed = eq14_alpha2() if closed_form is None else closed_form
+    integral = eq14_alpha2_integral().doit()
+    pieces = integral.args if isinstance(integral, sp.Piecewise) else ((integral, sp.true),)
+    for expr, cond in pieces:
+        at_zero = isinstance(integral, sp.Piecewise) and bool(cond.subs(S13, 0))
+        target = closed.subs(S13, 0) if at_zero else closed
+        f = identity(_sinc_as_ratio(target), expr, what=f"closed form − integral where {cond}")
+        if f.verdict != Verdict.HOLDS:
+            return f
+    return Finding(Verdict.HOLDS, "∫₀¹ cos(−φ + ηS13) dη = (sin(S13 − φ) + sin φ)/S13 "
+                                  "(S13 ≠ 0), cos φ (S13 = 0); both branches equal the closed "
+                                  "form after expand_trig")
+
+
+@check("eq36-sin", claim="sin S̄13 = −sin(arctan(k1 S12 v_r)) + S13 α2, the identity the proof "
+                         "of (36) starts from", method="S̄13 = S13 − arctan(k1 S12 v_r) from (12), "
+                                                       "α2 in closed form; expand_trig and cancel",
+       expect="holds", order=35.9)
+def check_eq36_sin(*, rhs: sp.Expr | None = None) -> Finding:
+    """The sine identity used for (36).
+
+    Examples
+    --------
+    >>> check_eq36_sin().verdict.value
+    'holds'
+    """
+    phi = sp.atan(k1 * S12 * v_r)
+    rhs = (-sp.sin(phi) + S13 * eq14_alpha2()) if rhs is None else rhs
+    lhs = sp.sin(S13 - phi)          # S̄13 by (12)
+    return identity(_sinc_as_ratio(lhs), _sinc_as_ratio(rhs), what="sin S̄13 − (−sin φ + S13 α2)")
+
+
+def _h2_zero_set(gain: sp.Expr) -> list[sp.Expr]:
+    """The real values of S11 where the heading gain of (13) vanishes."""
+    return [z for z in sp.solve(sp.together(gain).as_numer_denom()[0], S11) if z.is_real is not False]
+
+
+@check("eq14-h2", claim="h2 of (14) is well defined: its denominator 1 + k1 v_r S11/(1 + (k1 S12 "
+                        "v_r)²) does not vanish",
+       method="solve the denominator for S11; the region where it stays positive is the "
+              "condition", expect="holds if", order=14.2)
+def check_eq14_h2(*, gain: sp.Expr | None = None) -> Finding:
+    """Where the denominator of h2 vanishes.
+
+    Examples
+    --------
+    >>> f = check_eq14_h2()
+    >>> f.verdict.value, f.counterexample['v_r']
+    ('holds if', 1.0)
+    """
+    gain = eq13_heading_gain() if gain is None else gain
+    zeros = _h2_zero_set(gain)
+    if not zeros:
+        return Finding(Verdict.HOLDS, f"{fmt(gain)} has no real zero in S11 (it is 1 at S11 = 0)")
+    z = sp.simplify(zeros[0])
+    pt = {k1: 1.0, v_r: 1.0, S12: 0.0}
+    s11 = float(z.subs(pt))
+    return Finding(
+        Verdict.HOLDS_IF,
+        f"the denominator vanishes exactly at S11 = {fmt(z)}; it is positive for larger S11 "
+        "and 1 at S11 = 0",
+        condition=f"S11 > {fmt(z)} along the trajectory; sufficient: k1 v_r |S11| < 1 "
+                  "(since 1 + (k1 S12 v_r)² ≥ 1), or S11 ≥ 0",
+        counterexample={"k1": 1.0, "v_r": 1.0, "S12": 0.0, "S11": s11})
+
+
+#: Remark 4's set Ψ(k1, k2, k3), as the quantity that must be < 1.
+REMARK4_PSI = k1 * k2 * k3 * sp.Abs(S11)
+
+
+@check("remark4", claim="Remark 4: on Ψ(k1, k2, k3) = {k1 k2 k3 |S11| < 1} the function h2 of "
+                        "(14) is well defined, and Ω1 ⊂ Ψ ⊂ Ω",
+       method="evaluate Ψ's defining quantity on the zero set of h2's denominator; search "
+              "(seeded random + local minimisation) for a zero of the denominator inside Ψ",
+       expect="refuted", order=39.4)
+def check_remark4(*, psi: sp.Expr | None = None) -> Finding:
+    """Remark 4 against the zero set of h2's denominator.
+
+    Parameters
+    ----------
+    psi
+        The quantity that Ψ requires to be < 1 (default ``k1 k2 k3 |S11|``).
+
+    Examples
+    --------
+    >>> f = check_remark4()
+    >>> f.verdict.value, sorted(f.counterexample)
+    ('refuted', ['S11', 'S12', 'k1', 'k2', 'k3', 'v_r'])
+    """
+    psi = REMARK4_PSI if psi is None else psi
+    zero = sp.simplify(_h2_zero_set(eq13_heading_gain())[0])
+    on_zero = sp.simplify(psi.subs(S11, zero))          # Ψ's quantity where h2 blows up
+    slack = sp.simplify(on_zero - 1)                     # must be ≥ 0 for Ψ to avoid the zero
+    f = inequality(slack, certificate=[slack] if slack.is_nonnegative else None,
+                   what="Ψ quantity − 1 on the zero set")
+    if f.verdict == Verdict.HOLDS:
+        return Finding(Verdict.HOLDS, f"on the zero set S11 = {fmt(zero)} the quantity "
+                                      f"{fmt(psi)} = {fmt(on_zero)} ≥ 1, so Ψ excludes it")
+    if f.verdict == Verdict.NUMERIC_ONLY:
+        return f
+    # a clean point with the paper's gains: S12 = 0, v_r = 2 k2 k3, S11 = −1/(k1 v_r)
+    paper = {k1: 3, k2: 3, k3: 2, S12: 0}
+    vr = 2 * paper[k2] * paper[k3]
+    pt = {**paper, v_r: vr, S11: sp.Rational(-1, paper[k1] * vr)}
+    cex = {s.name: float(v) for s, v in pt.items()}
+    inside = psi.subs(pt)
+    g = eq13_heading_gain().subs(pt)
+    if not (inside < 1 and g == 0):   # the clean point does not apply to this Ψ: use the search's
+        cex = f.counterexample
+    return Finding(
+        Verdict.REFUTED,
+        f"h2's denominator vanishes at S11 = {fmt(zero)}, where Ψ's quantity is {fmt(on_zero)}: "
+        f"this is < 1 whenever v_r > k2 k3 (1 + (k1 S12 v_r)²); e.g. with the paper's gains, "
+        f"v_r = {vr} m/s, S12 = 0, S11 = −1/{paper[k1] * vr}: k1 k2 k3 |S11| = {inside} < 1 and "
+        f"the denominator is {g}. Ψ does not involve v_r, so it cannot control k1 v_r S11. Also "
+        "Ψ is unbounded in S12, S13, â1, â2 (e.g. S11 = 0, S12 → ∞) while Ω = {V ≤ μ} is "
+        "bounded, so Ψ ⊂ Ω cannot hold. A set that works: {k1 ‖v_r‖∞ |S11| < 1} (see eq14-h2)",
+        counterexample=cex)

@@ -32,6 +32,8 @@ examples:
   dsclab paper --out out/paper            reproduce Section IV (Fig. 2, Fig. 3) of the paper
   dsclab simulate --noise off --out out/run
   dsclab simulate --scenario my_robot.toml --integrator cvodes --out out/mine
+  dsclab check                            machine-check every step of the derivation
+  dsclab check --only eq36 remark4 --format json
   dsclab simulate --help                  options of one command
 """
 
@@ -75,7 +77,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``dsclab`` (subcommands ``simulate``, ``paper``)."""
+    """The argument parser of ``dsclab`` (subcommands ``simulate``, ``paper``, ``check``)."""
     parser = _Parser(
         prog="dsclab",
         description="dsclab: design, check, simulate and generate code for the adaptive "
@@ -116,6 +118,24 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_options(pap)
     pap.add_argument("--out", type=Path, default=Path("out/paper"), metavar="DIR",
                      help="output directory")
+
+    chk = sub.add_parser(
+        "check", help="machine-check every step of the paper's derivation",
+        description="Run the registry of checks, one per claim of the paper (equations, "
+                    "remarks, assumptions, the Property, Section IV's units), and print "
+                    "id, verdict (holds / holds if / refuted / numeric only / misprint), "
+                    "time, claim, method and evidence. Exit status 0 when every verdict "
+                    "is the one recorded in the registry, 1 when any differs.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    chk.add_argument("--only", nargs="+", metavar="ID", default=None,
+                     help="run only these check ids (e.g. eq36 remark4)")
+    chk.add_argument("--format", choices=("table", "json"), default="table",
+                     help="output format")
+    chk.add_argument("--out", type=Path, default=None, metavar="FILE",
+                     help="also write the output to FILE")
+    chk.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
+                     help="name each check on stderr as it starts (auto = when stderr is a "
+                          "terminal)")
     return parser
 
 
@@ -156,6 +176,22 @@ def _cmd_paper(args) -> int:
     return 0
 
 
+def _cmd_check(args) -> int:
+    from .checks import UnknownCheckError, _stderr_progress, run_checks
+    try:
+        report = run_checks(only=args.only,
+                            progress=_stderr_progress if _progress(args) else None)
+    except UnknownCheckError as exc:
+        print(f"dsclab check: error: --only: {exc}", file=sys.stderr)
+        return 2
+    text = report.to_json() if args.format == "json" else report.to_table()
+    print(text)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + "\n", encoding="utf-8")
+    return 0 if report.ok else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``dsclab`` console script; returns the exit status."""
     parser = build_parser()
@@ -167,7 +203,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return {"simulate": _cmd_simulate, "paper": _cmd_paper}[args.command](args)
+        return {"simulate": _cmd_simulate, "paper": _cmd_paper,
+                "check": _cmd_check}[args.command](args)
     except ScenarioError as exc:
         print(f"dsclab {args.command}: error: {exc}", file=sys.stderr)
         return 2

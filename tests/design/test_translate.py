@@ -112,7 +112,7 @@ def test_every_eq_function_is_classified():
         if name in SKIPPED:
             assert isinstance(result, SKIPPED[name]), name
         elif isinstance(result, tuple):
-            assert all(isinstance(r, sp.MatrixBase) for r in result), name
+            assert all(isinstance(r, (sp.Expr, sp.MatrixBase)) for r in result), name
         else:
             assert isinstance(result, (sp.Expr, sp.MatrixBase)), name
             assert not result.has(sp.Integral), name
