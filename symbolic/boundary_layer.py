@@ -31,16 +31,16 @@ from .checking import Finding, Verdict, check, evaluate, fmt, identity, matrix_i
 from .error_surfaces import eq11_error_dynamics, eq13_alpha1, eq13_S13_dot
 from .filters import eq16_x2f_dot, eq23_x3f_dot
 from .regressors import eq19_Phi1
-from .signals import (S11, S12, S13, S21, S22, Sb13, alpha1, alpha2, h1, h2, x2fdot1, x2fdot2,
-                      xbar21, xbar22, xbar31, xbar32, y21, y22, y31, y32)
-from .symbols import (ahat1, ahat2, ahat3, delta1, delta2, k1, k4, omega_r, omegadot_r, v_r,
-                      vddot_r, vdot_r, x21, x22, x2f1, x2f2, x3f1, x3f2)
+from .signals import (S11, S12, S13, S21, S22, Sb13, alpha1, alpha2, x2fdot1, x2fdot2, xbar21,
+                      xbar22, xbar31, xbar32, y21, y22)
+from .symbols import (ahat1, ahat2, ahat3, delta1, delta2, k1, k4, omega_r, omegadot_r, tau2,
+                      tau3, v_r, vddot_r, vdot_r, x21, x22, x2f1, x2f2, x3f1, x3f2)
 from .virtual_control import eq14_alpha2, eq14_h1, eq14_h2, eq21_xbar3
 
 __all__ = [
     "total_derivative", "eq28_y2", "eq29_y3", "xbar2_explicit", "kinematic_rates", "eq30_Xi1",
     "eq32_Xi1_printed", "eq31_Xi2", "eq32_Xi2_printed", "check_eq30", "check_eq31",
-    "check_eq32_Xi1", "check_eq32_Xi2",
+    "check_eq32_Xi1", "check_eq32_Xi2", "XBAR2_DOT", "XBAR3_DOT",
 ]
 
 
@@ -200,22 +200,31 @@ def eq32_Xi2_printed() -> sp.Matrix:
 
 # --- checks ------------------------------------------------------------------
 
+#: Rates of the virtual controls, dx̄2/dt and dx̄3/dt, as free symbols for (30), (31).
+XBAR2_DOT = sp.Matrix(sp.symbols("xbar21_dot xbar22_dot", real=True))
+XBAR3_DOT = sp.Matrix(sp.symbols("xbar31_dot xbar32_dot", real=True))
+
+
+def _boundary_layer(filter_rhs: sp.Matrix, y: sp.Matrix, tau: sp.Symbol, xbar_dot: sp.Matrix,
+                    printed: sp.Matrix | None) -> Finding:
+    """ẏ = ẋf − dx̄/dt from the filter, against the printed −y/τ + Ξ with Ξ = −dx̄/dt."""
+    printed = (-y / tau - xbar_dot) if printed is None else printed
+    return matrix_identity(filter_rhs - xbar_dot, printed)
+
+
 @check("eq30", claim="(30): with y2 = x2f − x̄2 (28) and the filter (16), ẏ2 = −y2/τ2 + Ξ1 "
                      "where Ξ1 = −dx̄2/dt",
        method="substitute (16) and (28); the remainder must vanish for every x̄2 and its rate",
        expect="holds", order=30.0)
 def check_eq30(*, printed: sp.Matrix | None = None) -> Finding:
-    """(30) from (16) and (28).
+    """(30) from (16) and (28); ``printed`` is ẏ2 in terms of y2 and ``XBAR2_DOT``.
 
     Examples
     --------
     >>> check_eq30().verdict.value
     'holds'
     """
-    xbd = sp.Matrix(sp.symbols("xbar21_dot xbar22_dot", real=True))
-    y2 = eq28_y2()
-    printed = (-y2 / sp.Symbol("tau2", positive=True) - xbd) if printed is None else printed
-    return matrix_identity(eq16_x2f_dot() - xbd, printed)
+    return _boundary_layer(eq16_x2f_dot(), eq28_y2(), tau2, XBAR2_DOT, printed)
 
 
 @check("eq31", claim="(31): with y3 = x3f − x̄3 (29) and the filter (23), ẏ3 = −y3/τ3 + Ξ2 "
@@ -223,17 +232,14 @@ def check_eq30(*, printed: sp.Matrix | None = None) -> Finding:
        method="substitute (23) and (29); the remainder must vanish for every x̄3 and its rate",
        expect="holds", order=31.0)
 def check_eq31(*, printed: sp.Matrix | None = None) -> Finding:
-    """(31) from (23) and (29).
+    """(31) from (23) and (29); ``printed`` is ẏ3 in terms of y3 and ``XBAR3_DOT``.
 
     Examples
     --------
     >>> check_eq31().verdict.value
     'holds'
     """
-    xbd = sp.Matrix(sp.symbols("xbar31_dot xbar32_dot", real=True))
-    y3 = eq29_y3()
-    printed = (-y3 / sp.Symbol("tau3", positive=True) - xbd) if printed is None else printed
-    return matrix_identity(eq23_x3f_dot() - xbd, printed)
+    return _boundary_layer(eq23_x3f_dot(), eq29_y3(), tau3, XBAR3_DOT, printed)
 
 
 def _point(exprs, seed: int) -> dict:

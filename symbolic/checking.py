@@ -468,6 +468,12 @@ def inequality(slack: sp.Expr, *, certificate: Sequence[sp.Expr] | None = None,
                                            else f"term {fmt(bad[0])} not manifestly ≥ 0") + "; ")
     expr = slack.subs(numeric_subs) if numeric_subs else slack
     syms = sorted(expr.free_symbols, key=lambda s: s.name)
+    if not syms:                                   # a constant: its sign decides
+        val = float(expr)
+        if val >= -atol:
+            return Finding(Verdict.HOLDS, why + f"{what} is the constant {fmt(expr)} ≥ 0")
+        return Finding(Verdict.REFUTED, why + f"{what} is the constant {fmt(expr)} < 0",
+                       counterexample={})
     f = sp.lambdify(syms, expr, modules="numpy")
     bounds = [_domain(s, box) for s in syms]
     rng = np.random.default_rng(seed)

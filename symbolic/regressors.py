@@ -14,8 +14,7 @@ import sympy as sp
 import numpy as np
 
 from .actuator import L_a, eq8_actuator
-from .checking import (Finding, Verdict, check, fmt, identity, inequality, is_zero,
-                       matrix_identity)
+from .checking import Finding, Verdict, check, fmt, inequality, is_zero, matrix_identity
 from .dynamics import eq2_M, eq2_m11, eq2_m12, eq7_dynamics
 from .signals import x2fdot1, x2fdot2, x3fdot1, x3fdot2
 from .symbols import (PHYSICAL, m11, m12, X2, X3, XC, R, d, d11, d22, d_m1, d_m2, k_e1, k_e2,
@@ -151,8 +150,7 @@ def check_eq19(*, Phi1: sp.Matrix | None = None, W1: sp.Matrix | None = None) ->
             + " (the disturbance at its bound); in general W1's disturbance entries stand for "
               "−τ_di/(n_i k_ti), which vary with time",
             counterexample=point)
-    return identity(lhs, (Phi1 * W1 + sp.Matrix([x31, x32]))[0] + 0 * lhs[0]) \
-        if not is_zero(rest[0]) else identity(lhs[1], (Phi1 * W1)[1] + x32)
+    return matrix_identity(lhs, Phi1 * W1 + sp.Matrix([x31, x32]))
 
 
 @check("eq18", claim="(18): Ṡ2 ≤ M⁻¹ N K_T (Φ1 W1 + x3) componentwise, for every disturbance "

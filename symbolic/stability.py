@@ -399,7 +399,7 @@ def check_remark5(*, binding: int = 4) -> Finding:
     >>> f.verdict.value
     'refuted'
     """
-    sj, gj, aj = SIGMAS[binding - 1], GAMMAS[binding - 1], a_sym[binding - 1]
+    sj, aj = SIGMAS[binding - 1], a_sym[binding - 1]
     zeta_b = zeta_bounds()[6 + binding]
     ratio = epsilon() / zeta_b
     d = sp.simplify(sp.diff(ratio, sj))

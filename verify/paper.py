@@ -10,12 +10,13 @@ Output directory layout::
     DIR/noise/trace.npz, summary.json   the paper's run, τ_d ~ N(0, 0.5)
     DIR/noise-free/trace.npz, ...       the same without disturbance
     DIR/comparison.txt, comparison.json  rms difference to the digitized curves, per panel
+    DIR/checks.txt, checks.json         ``dsclab check``: every derivation step with its verdict
     DIR/summary.txt                     what was run and what came out
 
 Examples
 --------
 >>> [name for name, _ in PAPER_STEPS]
-['simulate', 'compare with the digitized paper curves']
+['simulate', 'compare with the digitized paper curves', 'machine-check the derivation']
 """
 
 from __future__ import annotations
@@ -75,10 +76,27 @@ def _step_compare(ctx: PaperContext) -> None:
     ctx.lines.append(texts[0].rstrip())
 
 
+def _step_check(ctx: PaperContext) -> None:
+    from .checks import run_checks
+    report = run_checks()
+    (ctx.out / "checks.txt").write_text(report.to_table() + "\n", encoding="utf-8")
+    (ctx.out / "checks.json").write_text(report.to_json() + "\n", encoding="utf-8")
+    ctx.files["checks.txt"] = ctx.out / "checks.txt"
+    ctx.files["checks.json"] = ctx.out / "checks.json"
+    ctx.lines.append("")
+    ctx.lines.append("# the derivation, machine-checked (dsclab check)")
+    ctx.lines.append(report.to_table().splitlines()[-1])
+    for r in report.results:
+        if r.verdict.value != "holds":
+            ctx.lines.append(f"  {r.id:<15} {r.verdict.value:<12} "
+                             + (r.condition or r.corrected or r.evidence)[:150])
+
+
 #: The main job, in order: (name, step).  Each step reads and extends the context.
 PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("simulate", _step_simulate),
     ("compare with the digitized paper curves", _step_compare),
+    ("machine-check the derivation", _step_check),
 ]
 
 
