@@ -133,9 +133,15 @@ def check_eq39_young(*, constants: Sequence[sp.Expr] = PAPER_CONSTANTS, seed: in
     if not gap.is_nonnegative:
         return Finding(Verdict.NUMERIC_ONLY, f"|gain − 1| ≤ |k1 v_r S11| not shown: {fmt(gap)}")
     if f.verdict == Verdict.HOLDS:
+        # tightness: every square of the certificate vanishes at one point, so no constant
+        # can be lowered (the slack would be negative there)
+        tight = {A: 1, B: 1, K: 1, s1: 1, s2: 1, q1: 1, q2: 1, nS3: sp.sqrt(2), ny3: sp.sqrt(2),
+                 X1: delta3 / sp.sqrt(2), X2: delta4 / sp.sqrt(2)}
+        at = sp.simplify((cost - cross).subs({nS2: sp.sqrt(2), ny2: sp.sqrt(2)}).subs(tight))
         return Finding(Verdict.HOLDS, f.evidence + "; and |k1v_rS11| − |gain − 1| = "
-                       f"{fmt(gap)} ≥ 0, so |gain| ≤ 1 + |k1 v_r S11|. The certificate's squares all "
-                       "vanish at S-magnitudes 1, |k1 v_r| = 1: the constants cannot be lowered")
+                       f"{fmt(gap)} ≥ 0, so |gain| ≤ 1 + |k1 v_r S11|. The slack is {fmt(at)} at "
+                       "|S11| = |S13| = |S2i| = |y2i| = |k1 v_r| = 1, ‖S3‖ = ‖y3‖ = √2, ‖Ξi‖ = "
+                       "δ_{i+2}/√2: the constants are tight and cannot be lowered")
     return f
 
 
