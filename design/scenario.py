@@ -39,6 +39,7 @@ BUILTIN_SCENARIOS = ("paper", "paper-noise-free")
 
 _SCENARIO_DIR = Path(__file__).parent / "scenarios"
 _INTEGRATORS = ("rk4", "cvodes")
+_DISCRETIZATIONS = ("continuous", "euler", "rk4")
 _DISTURBANCES = ("gaussian", "none")
 
 
@@ -156,7 +157,13 @@ class Disturbance:
 
 @dataclass(frozen=True)
 class SimulationOptions:
-    """Run options: horizon, step, integrator, divergence bound, cvodes tolerances.
+    """Run options: horizon, step, integrator, controller timing, divergence bound, tolerances.
+
+    ``discretization = "continuous"`` (default) integrates the controller's
+    states together with the plant; ``"euler"`` or ``"rk4"`` runs it as the
+    sampled-data step of :mod:`dsclab.design.discrete` once per ``dt`` (what
+    generated C code does), with the plant integrated by RK4 under a
+    zero-order hold of ``u``.
 
     Examples
     --------
@@ -167,6 +174,7 @@ class SimulationOptions:
     duration: float = 60.0
     dt: float = 0.001
     integrator: str = "rk4"
+    discretization: str = "continuous"
     max_abs: float = 1e6
     rtol: float = 1e-10
     atol: float = 1e-12
@@ -176,6 +184,12 @@ class SimulationOptions:
             object.__setattr__(self, name, check_number(f"simulation.{name}",
                                                         getattr(self, name), positive=True))
         _check_choice("simulation.integrator", self.integrator, _INTEGRATORS)
+        _check_choice("simulation.discretization", self.discretization, _DISCRETIZATIONS)
+        if self.discretization != "continuous" and self.integrator != "rk4":
+            raise ScenarioError("simulation.discretization",
+                                'continuous with integrator = "cvodes" (a sampled-data '
+                                'controller needs the fixed-step rk4 integrator)',
+                                self.discretization)
         if self.dt > self.duration:
             raise ScenarioError("simulation.dt", f"at most the duration {self.duration}", self.dt)
 

@@ -27,6 +27,7 @@ from functools import lru_cache
 
 import casadi as ca
 
+from ..design.discrete import controller_step_function, sampled_step_function
 from ..design.functions import N_P, N_X, closed_loop_function
 from ..design.schedule import Schedule
 from .compile import CompiledLibrary, compiled
@@ -92,10 +93,24 @@ class Rollout:
     binary: CompiledLibrary
 
     @classmethod
-    def build(cls, schedule: Schedule, *, chunk: int = DEFAULT_CHUNK,
-              force_vm: bool = False) -> "Rollout":
-        """Build (or fetch from the cache) the compiled rollout of ``schedule``."""
-        return _build(schedule, chunk, force_vm)
+    def build(cls, schedule: Schedule, *, chunk: int = DEFAULT_CHUNK, force_vm: bool = False,
+              discretization: str = "continuous", controller_lib: str | None = None) -> "Rollout":
+        """Build (or fetch from the cache) the compiled rollout of ``schedule``.
+
+        Parameters
+        ----------
+        discretization
+            ``"continuous"`` (controller states integrated with the plant by
+            RK4) or ``"euler"`` / ``"rk4"``: the sampled-data step of
+            :func:`dsclab.design.discrete.sampled_step_function`.
+        controller_lib
+            A shared library written by ``dsclab codegen``: its compiled
+            ``dsc_controller_step`` is called through ``casadi.external`` in
+            place of the in-process controller (sampled-data; the rest of the
+            loop runs in CasADi's virtual machine, calling the library).
+        """
+        return _build(schedule, chunk, force_vm, discretization,
+                      None if controller_lib is None else str(controller_lib))
 
     def full(self, n_chunks: int) -> ca.Function:
         """The whole run as one Function: ``rollout(X0, q, E[3×(n_chunks·chunk)]) -> (X, Y)``.
@@ -117,9 +132,17 @@ class Rollout:
 
 
 @lru_cache(maxsize=8)
-def _build(schedule: Schedule, chunk: int, force_vm: bool) -> Rollout:
+def _build(schedule: Schedule, chunk: int, force_vm: bool, discretization: str,
+           controller_lib: str | None) -> Rollout:
     f = closed_loop_function(schedule)
-    step = rk4_step(f)
+    if controller_lib is not None:
+        from .controller_lib import load_controller_library
+        step = sampled_step_function(schedule, load_controller_library(controller_lib).step)
+    elif discretization == "continuous":
+        step = rk4_step(f)
+    else:
+        step = sampled_step_function(
+            schedule, controller_step_function(discretization=discretization)).expand()
     X0 = ca.MX.sym("X0", N_X)
     q = ca.MX.sym("q", N_P + 1)
     E = ca.MX.sym("E", 3, chunk)
@@ -128,5 +151,9 @@ def _build(schedule: Schedule, chunk: int, force_vm: bool) -> Rollout:
     t, X, p = ca.SX.sym("t"), ca.SX.sym("X", N_X), ca.SX.sym("p", N_P)
     outputs = ca.Function("outputs", [t, X, p], [f(t, X, p, ca.DM.zeros(2))[1]],
                           ["t", "X", "p"], ["Y"])
-    lib = compiled([chunk_fn, outputs], tag=f"rollout{chunk}", force_vm=force_vm)
+    if controller_lib is not None:  # the external call cannot be inlined into generated C
+        lib = compiled([outputs], tag="outputs", force_vm=force_vm)
+        return Rollout(chunk, step, chunk_fn, lib["outputs"], f, lib)
+    tag = f"rollout{chunk}" + ("" if discretization == "continuous" else f"_{discretization}")
+    lib = compiled([chunk_fn, outputs], tag=tag, force_vm=force_vm)
     return Rollout(chunk, step, lib["rk4_chunk"], lib["outputs"], f, lib)

@@ -16,8 +16,8 @@ import time
 import casadi as ca
 import numpy as np
 
-from ..design.functions import (N_X, X_LAYOUT, Y_LAYOUT, closed_loop_function,
-                                controller_initial_state)
+from ..design.functions import N_X, X_LAYOUT, Y_LAYOUT, closed_loop_function
+from ..design.initial import initial_state
 from ..design.scenario import Scenario
 from .errors import DivergenceError
 from .rollout import DEFAULT_CHUNK, Rollout
@@ -58,21 +58,6 @@ def parameter_vector(scenario: Scenario) -> np.ndarray:
     return np.concatenate([scenario.physical.vector(), scenario.gains.vector()])
 
 
-def initial_state(scenario: Scenario) -> np.ndarray:
-    """The closed-loop state X(0): posture, velocities, currents, reference pose, xc(0).
-
-    Examples
-    --------
-    >>> initial_state(Scenario.paper())[:3].tolist()
-    [1.5, 1.5, 1.5707963267948966]
-    """
-    ini = scenario.initial
-    ref0 = [*ini.reference, *scenario.reference.evaluate(0.0)]
-    xc0 = controller_initial_state(ini.robot, ini.wheel_velocity, ini.current, ref0, ini.ahat,
-                                   scenario.gains.vector())
-    return np.concatenate([ini.robot, ini.wheel_velocity, ini.current, ini.reference, xc0])
-
-
 def _first_bad(X: np.ndarray, Y: np.ndarray, bound: float):
     """(column, name, value) of the first non-finite or out-of-bound entry, or None."""
     bad_x = ~np.isfinite(X) | (np.abs(X) > bound)
@@ -107,7 +92,7 @@ def _progress(enabled: bool, total: float, desc: str):
 
 
 def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = False,
-             chunk: int = DEFAULT_CHUNK) -> Trace:
+             chunk: int = DEFAULT_CHUNK, controller_lib: str | None = None) -> Trace:
     """Run the closed loop of ``scenario`` and return its :class:`Trace`.
 
     Parameters
@@ -121,6 +106,12 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     chunk
         RK4 steps per compiled call (divergence is checked and progress shown
         after each call).
+    controller_lib
+        Path of a shared library written by ``dsclab codegen``: run its
+        compiled ``dsc_controller_step`` (through ``casadi.external``) as a
+        sampled-data controller.  Its discretization, and its gains and
+        sample period when compiled in, must match the scenario
+        (:class:`~dsclab.design.errors.ScenarioError` otherwise).
 
     Raises
     ------
@@ -138,13 +129,21 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     Y = np.empty((len(Y_NAMES), n + 1))
     X[:, 0] = initial_state(scenario)
     meta = {"scenario": scenario.name, "integrator": opts.integrator, "dt": dt,
+            "discretization": opts.discretization,
             "duration": opts.duration, "noise": scenario.disturbance.kind != "none",
             "seed": scenario.disturbance.seed}
     t0 = time.perf_counter()
+    if controller_lib is not None:
+        from .controller_lib import load_controller_library
+        lib = load_controller_library(controller_lib)
+        lib.check_scenario(scenario)
+        meta["controller_lib"] = str(controller_lib)
     # cvodes uses the compiled outputs function of the same build (cached on disk)
-    roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm)
+    roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm,
+                         discretization=opts.discretization, controller_lib=controller_lib)
     rk4 = opts.integrator == "rk4"
-    meta.update(native=rk4 and roll.binary.native, compile_seconds=roll.binary.compile_seconds)
+    meta.update(native=rk4 and (roll.binary.native or controller_lib is not None),
+                compile_seconds=roll.binary.compile_seconds)
     if rk4:
         runner = _rk4_chunks(roll, p, dt, t, tau_d, X, Y)
     else:
