@@ -222,7 +222,7 @@ def _controller_doc(step, rhs, opts: dict, scenario: Scenario, stats: dict) -> s
         " * (also from <f>_work()); this code needs no iw/w (sizes 0) and keeps every",
         " * intermediate in local variables (stack).",
         " *",
-        f" * dsc_controller_step: one sample period h; discretization of the controller state",
+        " * dsc_controller_step: one sample period h; discretization of the controller state",
         f" *   = {opts['discretization']} "
         + ("(xc_next = xc + h f(xc))" if opts["discretization"] == "euler" else
            "(classical Runge-Kutta 4 on dxc/dt = f(xc))")

@@ -44,7 +44,11 @@ class RunResult:
         s = self.summary
         lines = [f"scenario {s.get('scenario')}: {s.get('integrator')} dt = {s.get('dt')} s, "
                  f"{s.get('duration')} s simulated in {s.get('run_seconds', 0):.3f} s "
-                 f"({'compiled C' if s.get('native') else 'CasADi VM'})"]
+                 f"({'compiled C' if s.get('native') else 'CasADi VM'}"
+                 + (f", controller from {Path(s['controller_lib']).name}"
+                    if s.get("controller_lib") else "")
+                 + (f", {s['discretization']} sampled-data controller"
+                    if s.get("discretization", "continuous") != "continuous" else "") + ")"]
         for name in ("S11", "S12", "Sbar13"):
             v = s[name]
             if v["rms"] is not None:
@@ -58,7 +62,7 @@ class RunResult:
 
 def run_simulation(scenario: Scenario, out: str | Path, *, progress: bool = False,
                    figures: bool = True, other: Trace | None = None,
-                   other_label: str | None = None) -> RunResult:
+                   other_label: str | None = None, controller_lib=None) -> RunResult:
     """Simulate ``scenario`` and write ``trace.npz``, ``summary.json`` (and the figures) to ``out``.
 
     A diverged run writes ``trace_partial.npz`` (finite samples only) and a
@@ -67,7 +71,7 @@ def run_simulation(scenario: Scenario, out: str | Path, *, progress: bool = Fals
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     try:
-        trace = simulate(scenario, progress=progress)
+        trace = simulate(scenario, progress=progress, controller_lib=controller_lib)
     except DivergenceError as exc:
         if exc.partial is not None and exc.partial.n > 0:
             exc.partial.save(out / "trace_partial.npz")
