@@ -32,7 +32,8 @@ from .errors import ScenarioError
 from .params import Gains, PhysicalParams, check_number
 from .schedule import Schedule
 
-__all__ = ["Initial", "Disturbance", "SimulationOptions", "Scenario", "BUILTIN_SCENARIOS"]
+__all__ = ["Initial", "Disturbance", "SimulationOptions", "ControllerOptions", "Scenario",
+           "BUILTIN_SCENARIOS"]
 
 #: Built-in scenario names.
 BUILTIN_SCENARIOS = ("paper", "paper-noise-free")
@@ -40,6 +41,8 @@ BUILTIN_SCENARIOS = ("paper", "paper-noise-free")
 _SCENARIO_DIR = Path(__file__).parent / "scenarios"
 _INTEGRATORS = ("rk4", "cvodes")
 _DISCRETIZATIONS = ("continuous", "euler", "rk4")
+_CONTROLLER_KINDS = ("dsc", "backstepping")
+_ADAPTATIONS = ("sigma", "e-mod", "projection")
 _DISTURBANCES = ("gaussian", "none")
 
 
@@ -156,6 +159,47 @@ class Disturbance:
 
 
 @dataclass(frozen=True)
+class ControllerOptions:
+    """Which controller runs and how it adapts.
+
+    ``kind = "dsc"`` is the paper's dynamic-surface controller; ``"backstepping"``
+    the same steps and laws with the filters (16), (23) replaced by the exact
+    time derivatives of x̄2, x̄3 (:mod:`dsclab.symbolic.backstepping`).
+    ``adaptation`` selects the robustifying term of (15), (22), (27) (Remark 6):
+    ``"sigma"`` (the paper's σ-modification), ``"e-mod"`` (e-modification with
+    constants ``nu``) or ``"projection"`` (estimates kept in [0, ``ahat_max``]).
+
+    Examples
+    --------
+    >>> ControllerOptions().kind, ControllerOptions().adaptation
+    ('dsc', 'sigma')
+    """
+
+    kind: str = "dsc"
+    adaptation: str = "sigma"
+    nu: tuple[float, float, float, float] = (0.001, 0.001, 0.001, 0.001)
+    ahat_max: tuple[float, float, float, float] = (100.0, 100.0, 100.0, 100.0)
+
+    def __post_init__(self):
+        _check_choice("controller.kind", self.kind, _CONTROLLER_KINDS)
+        _check_choice("controller.adaptation", self.adaptation, _ADAPTATIONS)
+        for name in ("nu", "ahat_max"):
+            value = _check_vector(f"controller.{name}", list(getattr(self, name)), 4)
+            for i, v in enumerate(value):
+                check_number(f"controller.{name}[{i}]", v, positive=True)
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "ControllerOptions":
+        _check_table("controller", data, {f.name: False for f in fields(cls)})
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "adaptation": self.adaptation, "nu": list(self.nu),
+                "ahat_max": list(self.ahat_max)}
+
+
+@dataclass(frozen=True)
 class SimulationOptions:
     """Run options: horizon, step, integrator, controller timing, divergence bound, tolerances.
 
@@ -227,6 +271,7 @@ class Scenario:
     initial: Initial = field(default_factory=Initial)
     disturbance: Disturbance = field(default_factory=Disturbance)
     simulation: SimulationOptions = field(default_factory=SimulationOptions)
+    controller: ControllerOptions = field(default_factory=ControllerOptions)
     description: str = ""
     assumptions: tuple[str, ...] = ()
 
@@ -237,7 +282,7 @@ class Scenario:
         _check_table("", data, {
             "name": True, "description": False, "assumptions": False, "physical": True,
             "gains": True, "reference": True, "initial": False, "disturbance": False,
-            "simulation": False})
+            "simulation": False, "controller": False})
         name = data["name"]
         if not isinstance(name, str) or not name:
             raise ScenarioError("name", "a non-empty string", name)
@@ -258,6 +303,8 @@ class Scenario:
                          if "disturbance" in data else Disturbance()),
             simulation=(SimulationOptions.from_dict(data["simulation"])
                         if "simulation" in data else SimulationOptions()),
+            controller=(ControllerOptions.from_dict(data["controller"])
+                        if "controller" in data else ControllerOptions()),
         )
 
     @classmethod
@@ -309,6 +356,7 @@ class Scenario:
             "physical": self.physical.to_dict(), "gains": self.gains.to_dict(),
             "initial": self.initial.to_dict(), "disturbance": self.disturbance.to_dict(),
             "simulation": self.simulation.to_dict(),
+            "controller": self.controller.to_dict(),
             "reference": {"segments": self.reference.to_list()},
         })
         return out
@@ -331,6 +379,10 @@ class Scenario:
         if seed is not None:
             dist = dataclasses.replace(dist, seed=seed)
         return self.replace(disturbance=dist)
+
+    def with_controller(self, **changes) -> "Scenario":
+        """The same scenario with some controller options changed (validated)."""
+        return self.replace(controller=dataclasses.replace(self.controller, **changes))
 
     def with_simulation(self, **changes) -> "Scenario":
         """The same scenario with some run options changed (validated)."""
