@@ -45,6 +45,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from .errors import ScenarioError
 from .discrete import (DISCRETIZATIONS, controller_info_function, controller_rhs_function,
                        controller_step_function)
 from .functions import plant_function, reference_function
@@ -310,8 +311,12 @@ def render(scenario: Scenario, *, gains: str = "baked", real: str = "double",
     banner = _banner(scenario, opts)
     g = scenario.gains.vector() if gains == "baked" else None
     h = scenario.simulation.dt if gains == "baked" else None
-    step = controller_step_function(discretization=discretization, gains=g, h=h)
-    rhs = controller_rhs_function(gains=g)
+    if scenario.controller.kind != "dsc":
+        raise ScenarioError("controller.kind", '"dsc" (codegen writes the DSC controller)',
+                            scenario.controller.kind)
+    options = scenario.controller
+    step = controller_step_function(discretization=discretization, gains=g, h=h, options=options)
+    rhs = controller_rhs_function(gains=g, options=options)
     info = controller_info_function(discretization=discretization, gains=g, h=h)
     stats = {"step": operation_count(step), "rhs": operation_count(rhs)}
     files: dict = {}

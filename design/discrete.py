@@ -58,8 +58,8 @@ def _check_discretization(discretization: str) -> None:
                          f"got {discretization!r}")
 
 
-def _inputs():
-    f = controller_function()
+def _inputs(options=None):
+    f = controller_function(options)
     return [ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate(f.name_in())]
 
 
@@ -85,7 +85,7 @@ def _bake(fn: ca.Function, gains: Sequence[float] | None, h: float | None,
 
 
 def controller_rhs_function(*, gains: Sequence[float] | None = None,
-                            name: str = "dsc_controller_rhs") -> ca.Function:
+                            name: str = "dsc_controller_rhs", options=None) -> ca.Function:
     """The continuous-time controller: ``(x1, x2, x3, ref, xc[, gains]) -> (u, xc_dot)``.
 
     Parameters
@@ -94,6 +94,9 @@ def controller_rhs_function(*, gains: Sequence[float] | None = None,
         :meth:`Gains.vector` to compile in, or None for a ``gains`` input.
     name
         Name of the Function (and of the C symbol).
+    options
+        :class:`~dsclab.design.scenario.ControllerOptions` (adaptation scheme);
+        only the DSC controller (``kind = "dsc"``) has a sampled-data form.
 
     Examples
     --------
@@ -101,18 +104,18 @@ def controller_rhs_function(*, gains: Sequence[float] | None = None,
     >>> controller_rhs_function(gains=Gains.paper().vector()).name_in()
     ['x1', 'x2', 'x3', 'ref', 'xc']
     """
-    x1, x2, x3, ref, xc, g = _inputs()
-    out = controller_function()(x1, x2, x3, ref, xc, g)
+    x1, x2, x3, ref, xc, g = _inputs(options)
+    out = controller_function(options)(x1, x2, x3, ref, xc, g)
     fn = ca.Function(name, [x1, x2, x3, ref, xc, g], [out[0], out[1]],
                      ["x1", "x2", "x3", "ref", "xc", "gains"], ["u", "xc_dot"], {"cse": True})
     return _bake(fn, gains, None, name)
 
 
-@lru_cache(maxsize=4)
-def _runtime_step(discretization: str, name: str) -> ca.Function:
-    x1, x2, x3, ref, xc, g = _inputs()
+@lru_cache(maxsize=8)
+def _runtime_step(discretization: str, name: str, options) -> ca.Function:
+    x1, x2, x3, ref, xc, g = _inputs(options)
     h = ca.SX.sym("h")
-    ctrl = controller_function()
+    ctrl = controller_function(options)
     out = ctrl(x1, x2, x3, ref, xc, g)
 
     def f(z):
@@ -133,7 +136,7 @@ def _runtime_step(discretization: str, name: str) -> ca.Function:
 
 def controller_step_function(*, discretization: str = "rk4",
                              gains: Sequence[float] | None = None, h: float | None = None,
-                             name: str = "dsc_controller_step") -> ca.Function:
+                             name: str = "dsc_controller_step", options=None) -> ca.Function:
     """The discrete-time controller step (signature in the module docstring).
 
     Parameters
@@ -145,6 +148,8 @@ def controller_step_function(*, discretization: str = "rk4",
         both or neither.
     name
         Name of the Function (and of the C symbol).
+    options
+        :class:`~dsclab.design.scenario.ControllerOptions` (adaptation scheme).
 
     Examples
     --------
@@ -157,7 +162,7 @@ def controller_step_function(*, discretization: str = "rk4",
     _check_discretization(discretization)
     if (gains is None) != (h is None):
         raise ValueError("gains, h: give both (baked) or neither (runtime inputs)")
-    return _bake(_runtime_step(discretization, name), gains, h, name)
+    return _bake(_runtime_step(discretization, name, options), gains, h, name)
 
 
 def controller_info_function(*, discretization: str, gains: Sequence[float] | None,

@@ -39,12 +39,13 @@ from ..symbolic.controller import (CONTROLLER_INPUTS, DIAGNOSTICS, U_OUT, XC_DOT
                                    Definition, controller_chain)
 from ..symbolic.plant import PLANT_INPUTS, plant_rhs
 from ..symbolic.reference import eq9_reference
-from ..symbolic.symbols import GAINS, PHYSICAL, t as t_sym, XR, ZR
+from ..symbolic.symbols import ADAPTATION, GAINS, PHYSICAL, t as t_sym, XR, ZR
 from .schedule import Schedule
 from .translate import lambdify_casadi, translate_chain
 
 __all__ = [
-    "plant_function", "controller_function", "reference_function",
+    "plant_function", "controller_function", "backstepping_function", "reference_function",
+    "reference_derivatives",
     "closed_loop_function", "controller_initial_state", "X_LAYOUT", "Y_LAYOUT",
     "N_X", "N_Y", "N_P", "lower_angle_differences",
 ]
@@ -118,21 +119,98 @@ def lower_angle_differences(chain, symbols) -> list:
     return out
 
 
-@lru_cache(maxsize=1)
-def controller_function() -> ca.Function:
+def _adaptation_constants(options) -> dict:
+    """ν and â_max of :class:`ControllerOptions` as numbers for the ADAPTATION symbols."""
+    if options is None:
+        from .scenario import ControllerOptions
+        options = ControllerOptions()
+    return dict(zip(ADAPTATION, [*options.nu, *options.ahat_max]))
+
+
+def _key(options) -> tuple:
+    adaptation = "sigma" if options is None else options.adaptation
+    consts = tuple(sorted(_adaptation_constants(options).items(), key=lambda kv: kv[0].name))
+    return adaptation, (consts if adaptation != "sigma" else ())
+
+
+def controller_function(options=None) -> ca.Function:
     """The DSC controller (10)-(27) as a CasADi Function (signature in the module docstring).
+
+    Parameters
+    ----------
+    options
+        :class:`~dsclab.design.scenario.ControllerOptions` (its ``adaptation``
+        scheme and constants); default the paper's σ-modification.
 
     Examples
     --------
     >>> controller_function().name_out()[:2]
     ['u', 'xc_dot']
     """
+    if options is not None and options.kind != "dsc":
+        raise ValueError(f"controller_function is the DSC controller; got kind {options.kind!r} "
+                         "(use backstepping_function)")
+    return _controller_function(*_key(options))
+
+
+@lru_cache(maxsize=8)
+def _controller_function(adaptation: str, consts: tuple) -> ca.Function:
     vectors, env = _sym_inputs(CONTROLLER_INPUTS)
-    values = translate_chain(lower_angle_differences(controller_chain(), [sg.Sb13]), env)
+    env.update({sym: ca.DM(value) for sym, value in consts})
+    values = translate_chain(lower_angle_differences(controller_chain(adaptation), [sg.Sb13]), env)
+    return _controller_outputs("controller", vectors, values, list(CONTROLLER_INPUTS))
+
+
+def _controller_outputs(name, vectors, values, names) -> ca.Function:
     outs = [ca.vertcat(*[values[s] for s in U_OUT]), ca.vertcat(*[values[s] for s in XC_DOT])]
     outs += [ca.vertcat(*[values[s] for s in group]) for group in DIAGNOSTICS.values()]
-    return ca.Function("controller", vectors, outs, list(CONTROLLER_INPUTS),
-                       ["u", "xc_dot", *DIAGNOSTICS])
+    return ca.Function(name, vectors, outs, names, ["u", "xc_dot", *DIAGNOSTICS])
+
+
+def backstepping_function(options=None) -> ca.Function:
+    """The backstepping baseline of :mod:`dsclab.symbolic.backstepping` as a CasADi Function.
+
+    ``backstepping(x1, x2, x3, ref, xc, gains, ref_hi[4], phys[22]) -> (u, xc_dot, S1, S13, S2,
+    S3, xbar2, xbar3)``: the DSC inputs plus ``ref_hi = (ω̇_r, v̈_r, ω̈_r, v⃛_r)`` and the
+    **nominal** physical parameters, which the exact derivatives of x̄2, x̄3 need
+    (the disturbance is taken as zero).  ``xc``'s filter entries are ignored
+    (x2f := x̄2, x3f := x̄3); ``xc_dot`` returns dx̄2/dt and dx̄3/dt there, so
+    integrating it keeps x2f = x̄2 and x3f = x̄3 in a simulation.
+
+    Examples
+    --------
+    >>> backstepping_function().name_in()[-2:]
+    ['ref_hi', 'phys']
+    """
+    return _backstepping_function(*_key(options))
+
+
+@lru_cache(maxsize=8)
+def _backstepping_function(adaptation: str, consts: tuple) -> ca.Function:
+    from ..symbolic.backstepping import BACKSTEPPING_INPUTS, backstepping_chain
+    spec = {**CONTROLLER_INPUTS, **BACKSTEPPING_INPUTS}
+    vectors, env = _sym_inputs(spec)
+    env.update({sym: ca.DM(value) for sym, value in consts})
+    chain = lower_angle_differences(backstepping_chain(adaptation), [sg.Sb13])
+    values = translate_chain(chain, env)
+    return _controller_outputs("backstepping", vectors, values, list(spec))
+
+
+def reference_derivatives(schedule: Schedule) -> ca.Function:
+    """``ref_hi(t) -> (ω̇_r, v̈_r, ω̈_r, v⃛_r)`` of ``schedule``, differentiated symbolically.
+
+    Examples
+    --------
+    >>> from dsclab.design.scenario import Scenario
+    >>> f = reference_derivatives(Scenario.paper().reference)
+    >>> f.size1_out(0)
+    4
+    """
+    t = ca.SX.sym("t")
+    _, w, vd = schedule.expressions()
+    exprs = [sp.diff(w, t_sym), sp.diff(vd, t_sym), sp.diff(w, t_sym, 2), sp.diff(vd, t_sym, 2)]
+    out = lambdify_casadi([t_sym], exprs)(t)
+    return ca.Function("ref_hi", [t], [ca.vertcat(*out)], ["t"], ["ref_hi"])
 
 
 def reference_function(schedule: Schedule) -> ca.Function:
@@ -154,8 +232,13 @@ def reference_function(schedule: Schedule) -> ca.Function:
                        ["t", "xr"], ["zr", "xr_dot"])
 
 
-def closed_loop_function(schedule: Schedule) -> ca.Function:
+def closed_loop_function(schedule: Schedule, options=None) -> ca.Function:
     """Plant + controller + reference robot: ``closed_loop(t, X, p, tau_d) -> (Xdot, Y)``.
+
+    ``options`` (:class:`~dsclab.design.scenario.ControllerOptions`) selects
+    DSC or backstepping and the adaptation scheme; backstepping gets the
+    plant's own parameters ``p[:22]`` as its nominal model and the schedule's
+    derivatives as ``ref_hi``.
 
     Examples
     --------
@@ -172,7 +255,11 @@ def closed_loop_function(schedule: Schedule) -> ca.Function:
     L = X_LAYOUT
     x1, x2, x3, xr, xc = X[L["x1"]], X[L["x2"]], X[L["x3"]], X[L["xr"]], X[10:18]
     zr, xr_dot = reference_function(schedule)(t, xr)
-    ctrl = controller_function()(x1, x2, x3, ca.vertcat(xr, zr), xc, gains)
+    if options is not None and options.kind == "backstepping":
+        ctrl = backstepping_function(options)(x1, x2, x3, ca.vertcat(xr, zr), xc, gains,
+                                              reference_derivatives(schedule)(t), phys)
+    else:
+        ctrl = controller_function(options)(x1, x2, x3, ca.vertcat(xr, zr), xc, gains)
     u, xc_dot, diag = ctrl[0], ctrl[1], ctrl[2:]
     x1dot, x2dot, x3dot = plant_function()(x1, x2, x3, u, tau_d, phys)
     Xdot = ca.vertcat(x1dot, x2dot, x3dot, xr_dot, xc_dot)

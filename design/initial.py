@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .functions import controller_initial_state
+from .functions import backstepping_function, controller_initial_state, reference_derivatives
 from .scenario import Scenario
 
 __all__ = ["initial_state"]
@@ -25,6 +25,16 @@ def initial_state(scenario: Scenario) -> np.ndarray:
     """
     ini = scenario.initial
     ref0 = [*ini.reference, *scenario.reference.evaluate(0.0)]
-    xc0 = controller_initial_state(ini.robot, ini.wheel_velocity, ini.current, ref0, ini.ahat,
-                                   scenario.gains.vector())
+    if scenario.controller.kind == "backstepping":
+        # x2f := x̄2 and x3f := x̄3 exactly (the filter entries of xc are not read)
+        f = backstepping_function(scenario.controller)
+        out = f(ini.robot, ini.wheel_velocity, ini.current, ref0, [0.0] * 4 + list(ini.ahat),
+                scenario.gains.vector(), reference_derivatives(scenario.reference)(0.0),
+                scenario.physical.vector())
+        names = f.name_out()
+        xbar2, xbar3 = (np.asarray(out[names.index(n)]).ravel() for n in ("xbar2", "xbar3"))
+        xc0 = np.concatenate([xbar2, xbar3, ini.ahat])
+    else:
+        xc0 = controller_initial_state(ini.robot, ini.wheel_velocity, ini.current, ref0,
+                                       ini.ahat, scenario.gains.vector())
     return np.concatenate([ini.robot, ini.wheel_velocity, ini.current, ini.reference, xc0])

@@ -275,6 +275,12 @@ class Scenario:
     description: str = ""
     assumptions: tuple[str, ...] = ()
 
+    def __post_init__(self):
+        if self.controller.kind == "backstepping" and self.simulation.discretization != "continuous":
+            raise ScenarioError("simulation.discretization",
+                                '"continuous" for controller.kind = "backstepping" (only the DSC '
+                                'controller has a sampled-data form)', self.simulation.discretization)
+
     # -- construction -----------------------------------------------------------------
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":

@@ -22,7 +22,7 @@ from functools import lru_cache
 import sympy as sp
 
 from . import signals as sg
-from .adaptation import eq15_ahat_dot, eq22_ahat3_dot, eq27_ahat4_dot
+from .adaptation import adaptation_laws
 from .control_law import eq26_u
 from .error_surfaces import (eq10_error_surface, eq12_S13, eq13_alpha1,
                              eq17_S2, eq24_S3)
@@ -71,12 +71,15 @@ DIAGNOSTICS = {
 }
 
 
-@lru_cache(maxsize=1)
-def controller_chain() -> tuple[Definition, ...]:
+@lru_cache(maxsize=4)
+def controller_chain(adaptation: str = "sigma") -> tuple[Definition, ...]:
     """The controller as an ordered tuple of definitions.
 
     Every expression only uses controller inputs (:data:`CONTROLLER_INPUTS`)
-    and symbols defined earlier in the chain.
+    and symbols defined earlier in the chain.  ``adaptation`` selects the
+    robustifying term of (15), (22), (27) (:func:`~dsclab.symbolic.adaptation.adaptation_laws`;
+    the e-modification and projection laws also use the constants of
+    :data:`~dsclab.symbolic.symbols.ADAPTATION`).
 
     Examples
     --------
@@ -92,7 +95,7 @@ def controller_chain() -> tuple[Definition, ...]:
     x3fdot = eq23_x3f_dot()
     S3 = eq24_S3()
     u = eq26_u()
-    a12 = eq15_ahat_dot()
+    laws = adaptation_laws(adaptation)
     rows = [
         (sg.S11, S1[0], "eq10"), (sg.S12, S1[1], "eq10"), (sg.Sb13, S1[2], "eq10"),
         (sg.S13, eq12_S13(), "eq12"),
@@ -106,9 +109,9 @@ def controller_chain() -> tuple[Definition, ...]:
         (sg.x3fdot1, x3fdot[0], "eq23"), (sg.x3fdot2, x3fdot[1], "eq23"),
         (sg.S31, S3[0], "eq24"), (sg.S32, S3[1], "eq24"),
         (u1, u[0], "eq26"), (u2, u[1], "eq26"),
-        (sg.ahat1dot, a12[0], "eq15"), (sg.ahat2dot, a12[1], "eq15"),
-        (sg.ahat3dot, eq22_ahat3_dot(), "eq22"),
-        (sg.ahat4dot, eq27_ahat4_dot(), "eq27"),
+        (sg.ahat1dot, laws[0], "eq15"), (sg.ahat2dot, laws[1], "eq15"),
+        (sg.ahat3dot, laws[2], "eq22"),
+        (sg.ahat4dot, laws[3], "eq27"),
     ]
     return tuple(Definition(s, e, q) for s, e, q in rows)
 

@@ -375,7 +375,7 @@ def check_theorem1(*, vp: sp.Expr | None = None) -> Finding:
     lim = sp.limit(low, v_r, 0)
     cex = {"v_r": 0.0, "mu": 1.0, "r": 0.15, "S12": float(sp.sqrt(2 * 0.15 * 1.0)),
            "S11": 0.0, "S13": 0.0}
-    if lim != 0 and concave:
+    if lim.is_positive and concave:
         return Finding(Verdict.HOLDS, f"min of μ − V_p on V = μ is min({fmt(ends[0])}, {fmt(low)}), "
                                       "bounded away from 0")
     return Finding(

@@ -20,7 +20,8 @@ from __future__ import annotations
 import sympy as sp
 
 __all__ = [
-    "PHYSICAL", "GAINS", "X1", "X2", "X3", "XC", "REF", "XR", "ZR", "U", "TAU_D",
+    "PHYSICAL", "GAINS", "X1", "X2", "X3", "XC", "REF", "XR", "ZR", "U", "TAU_D", "REF_HI",
+    "ADAPTATION",
     "t",
 ]
 
@@ -55,6 +56,10 @@ delta1, delta2 = _pos("delta1 delta2")
 # --- abstract entries of M, (2): for checks that hold for every symmetric M --
 m11, m12 = sp.Symbol("m11", positive=True), sp.Symbol("m12", real=True)
 
+# --- Remark 6: e-modification and projection constants ----------------------
+nu1, nu2, nu3, nu4 = _pos("nu1 nu2 nu3 nu4")
+ahat_max1, ahat_max2, ahat_max3, ahat_max4 = _pos("ahat_max1 ahat_max2 ahat_max3 ahat_max4")
+
 # --- states (6)-(8) --------------------------------------------------------
 x11, x12, x13 = _real("x11 x12 x13")          # q = (x, y, theta)
 x21, x22 = _real("x21 x22")                   # z = (v1, v2), wheel angular velocities
@@ -72,6 +77,7 @@ x_r, y_r, theta_r = _real("x_r y_r theta_r")
 v_r = sp.Symbol("v_r", positive=True)         # Assumption 3: v_r > 0
 omega_r, vdot_r = _real("omega_r vdot_r")
 omegadot_r, vddot_r = _real("omegadot_r vddot_r")   # derivatives the stability analysis needs
+omegaddot_r, vdddot_r = _real("omegaddot_r vdddot_r")  # and backstepping's second derivatives
 t = sp.Symbol("t", real=True)
 
 # --- ordered vectors: the calling convention -------------------------------
@@ -88,3 +94,7 @@ XC = (x2f1, x2f2, x3f1, x3f2, ahat1, ahat2, ahat3, ahat4)
 XR = (x_r, y_r, theta_r)
 ZR = (v_r, omega_r, vdot_r)
 REF = XR + ZR
+#: Reference derivatives backstepping needs beyond ``REF``: (ω̇_r, v̈_r, ω̈_r, v⃛_r).
+REF_HI = (omegadot_r, vddot_r, omegaddot_r, vdddot_r)
+#: Constants of the e-modification (ν) and the projection (â_max), Remark 6.
+ADAPTATION = (nu1, nu2, nu3, nu4, ahat_max1, ahat_max2, ahat_max3, ahat_max4)

@@ -94,7 +94,8 @@ class Rollout:
 
     @classmethod
     def build(cls, schedule: Schedule, *, chunk: int = DEFAULT_CHUNK, force_vm: bool = False,
-              discretization: str = "continuous", controller_lib: str | None = None) -> "Rollout":
+              discretization: str = "continuous", controller_lib: str | None = None,
+              controller=None) -> "Rollout":
         """Build (or fetch from the cache) the compiled rollout of ``schedule``.
 
         Parameters
@@ -108,9 +109,12 @@ class Rollout:
             ``dsc_controller_step`` is called through ``casadi.external`` in
             place of the in-process controller (sampled-data; the rest of the
             loop runs in CasADi's virtual machine, calling the library).
+        controller
+            :class:`~dsclab.design.scenario.ControllerOptions` (DSC or
+            backstepping, adaptation scheme); default the paper's DSC.
         """
         return _build(schedule, chunk, force_vm, discretization,
-                      None if controller_lib is None else str(controller_lib))
+                      None if controller_lib is None else str(controller_lib), controller)
 
     def full(self, n_chunks: int) -> ca.Function:
         """The whole run as one Function: ``rollout(X0, q, E[3×(n_chunks·chunk)]) -> (X, Y)``.
@@ -133,8 +137,8 @@ class Rollout:
 
 @lru_cache(maxsize=8)
 def _build(schedule: Schedule, chunk: int, force_vm: bool, discretization: str,
-           controller_lib: str | None) -> Rollout:
-    f = closed_loop_function(schedule)
+           controller_lib: str | None, controller) -> Rollout:
+    f = closed_loop_function(schedule, controller)
     if controller_lib is not None:
         from .controller_lib import load_controller_library
         step = sampled_step_function(schedule, load_controller_library(controller_lib).step)
@@ -142,7 +146,8 @@ def _build(schedule: Schedule, chunk: int, force_vm: bool, discretization: str,
         step = rk4_step(f)
     else:
         step = sampled_step_function(
-            schedule, controller_step_function(discretization=discretization)).expand()
+            schedule, controller_step_function(discretization=discretization,
+                                               options=controller)).expand()
     X0 = ca.MX.sym("X0", N_X)
     q = ca.MX.sym("q", N_P + 1)
     E = ca.MX.sym("E", 3, chunk)
@@ -155,5 +160,7 @@ def _build(schedule: Schedule, chunk: int, force_vm: bool, discretization: str,
         lib = compiled([outputs], tag="outputs", force_vm=force_vm)
         return Rollout(chunk, step, chunk_fn, lib["outputs"], f, lib)
     tag = f"rollout{chunk}" + ("" if discretization == "continuous" else f"_{discretization}")
+    if controller is not None and controller.kind != "dsc":
+        tag += f"_{controller.kind}"
     lib = compiled([chunk_fn, outputs], tag=tag, force_vm=force_vm)
     return Rollout(chunk, step, lib["rk4_chunk"], lib["outputs"], f, lib)

@@ -129,7 +129,8 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     Y = np.empty((len(Y_NAMES), n + 1))
     X[:, 0] = initial_state(scenario)
     meta = {"scenario": scenario.name, "integrator": opts.integrator, "dt": dt,
-            "discretization": opts.discretization,
+            "discretization": opts.discretization, "controller": scenario.controller.kind,
+            "adaptation": scenario.controller.adaptation,
             "duration": opts.duration, "noise": scenario.disturbance.kind != "none",
             "seed": scenario.disturbance.seed}
     t0 = time.perf_counter()
@@ -140,7 +141,8 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
         meta["controller_lib"] = str(controller_lib)
     # cvodes uses the compiled outputs function of the same build (cached on disk)
     roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm,
-                         discretization=opts.discretization, controller_lib=controller_lib)
+                         discretization=opts.discretization, controller_lib=controller_lib,
+                         controller=scenario.controller)
     rk4 = opts.integrator == "rk4"
     meta.update(native=rk4 and (roll.binary.native or controller_lib is not None),
                 compile_seconds=roll.binary.compile_seconds)
@@ -223,7 +225,7 @@ def _rk4_chunks(roll: Rollout, p, dt, t, tau_d, X, Y):
 def _cvodes_chunks(scenario: Scenario, p, t, tau_d, X, chunk: int):
     """cvodes on the closed loop; the disturbance is piecewise constant on the grid."""
     opts = scenario.simulation
-    f = closed_loop_function(scenario.reference)
+    f = closed_loop_function(scenario.reference, scenario.controller)
     x = ca.SX.sym("x", N_X)
     clock = ca.SX.sym("clock")      # absolute time as a state, so one integrator serves all chunks
     d = ca.SX.sym("d", 2)

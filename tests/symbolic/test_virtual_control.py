@@ -1,0 +1,197 @@
+"""Mutation tests and counterexample re-evaluation for :mod:`dsclab.symbolic.virtual_control`.
+
+Checks covered: ``eq14-alpha2`` (closed form of α2), ``eq36-sin`` (the sine
+identity of the proof of (36)), ``eq14-h2`` (where h2's denominator vanishes)
+and ``remark4`` (the set Ψ of Remark 4).
+
+- A mistyped closed form or identity must be refuted; at the counterexample
+  the integral ∫₀¹ cos(−arctan(k1 S12 v_r) + η S13) dη of (14), computed by
+  Gauss–Legendre quadrature in numpy, differs from the mistyped form.
+- ``remark4`` is recorded ``refuted``; a Ψ that does control k1 v_r S11 must
+  flip it.  Its counterexample (paper gains k = 3, 3, 2, v_r = 12, S11 = −1/36)
+  is recomputed in floats from the denominator of h2 in (14).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from dsclab.symbolic.checking import REGISTRY, Verdict
+from dsclab.symbolic.error_surfaces import eq13_heading_gain
+from dsclab.symbolic.signals import S11, S12, S13
+from dsclab.symbolic.symbols import k1, v_r
+from dsclab.symbolic.virtual_control import (REMARK4_PSI, check_eq14_alpha2, check_eq14_h2,
+                                             check_eq36_sin, check_remark4, eq14_alpha2)
+
+_A = k1 * S12 * v_r
+_HALF = S13 / 2
+_NODES, _WEIGHTS = np.polynomial.legendre.leggauss(40)
+
+
+def _alpha2_quadrature(c) -> float:
+    """α2 of (14) as the printed integral, by 40-point Gauss–Legendre on [0, 1]."""
+    phi = math.atan(c["k1"] * c["S12"] * c["v_r"])
+    eta = (_NODES + 1) / 2
+    return float(np.sum(_WEIGHTS / 2 * np.cos(-phi + eta * c["S13"])))
+
+
+def _sinc(x: float) -> float:
+    return 1.0 if x == 0 else math.sin(x) / x
+
+
+def _heading_gain(k1_, v_r_, s11, s12) -> float:
+    """The denominator of h2 in (14): 1 + k1 v_r S11 / (1 + (k1 S12 v_r)²), in floats."""
+    return 1 + k1_ * v_r_ * s11 / (1 + (k1_ * s12 * v_r_)**2)
+
+
+# --- recorded verdicts through the keywords -------------------------------------------------
+
+@pytest.mark.parametrize("cid, run", [
+    pytest.param("eq14-alpha2", lambda: check_eq14_alpha2(closed_form=eq14_alpha2()),
+                 id="eq14-alpha2"),
+    pytest.param("eq36-sin", lambda: check_eq36_sin(
+        rhs=-sp.sin(sp.atan(_A)) + S13 * eq14_alpha2()), id="eq36-sin"),
+    pytest.param("eq14-h2", lambda: check_eq14_h2(gain=eq13_heading_gain()), id="eq14-h2"),
+    pytest.param("remark4", lambda: check_remark4(psi=REMARK4_PSI), id="remark4"),
+])
+def test_unmutated_expression_through_the_keyword_gives_the_recorded_verdict(cid, run):
+    """The paper's expression passed explicitly reproduces the registry's verdict."""
+    assert run().verdict == REGISTRY[cid].expect
+
+
+def test_quadrature_reproduces_the_closed_form_of_alpha2(rng):
+    """The float helper is right: quadrature of (14) = sinc(S13/2)(cos + a sin)(S13/2)/√(1+a²)."""
+    for _ in range(20):
+        c = {"k1": rng.uniform(0.2, 3), "v_r": rng.uniform(0.2, 3), "S12": rng.uniform(-2, 2),
+             "S13": rng.uniform(-3, 3)}
+        a, h = c["k1"] * c["S12"] * c["v_r"], c["S13"] / 2
+        closed = _sinc(h) * (math.cos(h) + a * math.sin(h)) / math.sqrt(1 + a * a)
+        assert math.isclose(_alpha2_quadrature(c), closed, rel_tol=1e-12, abs_tol=1e-14)
+
+
+# --- eq14-alpha2 and eq36-sin ----------------------------------------------------------------
+
+ALPHA2_MUTATIONS = [
+    pytest.param(lambda: (sp.cos(_HALF) + _A * sp.sin(_HALF)) / sp.sqrt(1 + _A**2),
+                 lambda a, h: (math.cos(h) + a * math.sin(h)) / math.sqrt(1 + a * a),
+                 id="sinc-factor-dropped"),
+    pytest.param(lambda: sp.sinc(_HALF) * (sp.cos(_HALF) - _A * sp.sin(_HALF)) / sp.sqrt(1 + _A**2),
+                 lambda a, h: _sinc(h) * (math.cos(h) - a * math.sin(h)) / math.sqrt(1 + a * a),
+                 id="sign-of-a-flipped"),
+    pytest.param(lambda: sp.sinc(_HALF) * (sp.cos(_HALF) + _A * sp.sin(_HALF)) / (1 + _A**2),
+                 lambda a, h: _sinc(h) * (math.cos(h) + a * math.sin(h)) / (1 + a * a),
+                 id="square-root-dropped"),
+]
+
+
+@pytest.mark.parametrize("mutated, as_float", ALPHA2_MUTATIONS)
+def test_eq14_alpha2_mutation_is_refuted_where_it_misses_the_integral(mutated, as_float):
+    """A mistyped closed form of α2 is refuted; at the point it differs from the quadrature."""
+    f = check_eq14_alpha2(closed_form=mutated())
+    assert f.verdict == Verdict.REFUTED != REGISTRY["eq14-alpha2"].expect, f.evidence
+    c = f.counterexample
+    assert c
+    a, h = c["k1"] * c["S12"] * c["v_r"], c["S13"] / 2
+    assert abs(as_float(a, h) - _alpha2_quadrature(c)) > 1e-6
+
+
+@pytest.mark.parametrize("mutated, as_float", [
+    pytest.param(lambda: sp.sin(sp.atan(_A)) + S13 * eq14_alpha2(),
+                 lambda c, phi: math.sin(phi) + c["S13"] * _alpha2_quadrature(c),
+                 id="sin-phi-sign-flipped"),
+    pytest.param(lambda: -sp.sin(sp.atan(_A)) + S13 / 2 * eq14_alpha2(),
+                 lambda c, phi: -math.sin(phi) + c["S13"] / 2 * _alpha2_quadrature(c),
+                 id="S13-halved"),
+])
+def test_eq36_sin_mutation_is_refuted_where_sin_Sbar13_differs(mutated, as_float):
+    """A typo in sin S̄13 = −sin φ + S13 α2 is refuted; at the point sin(S13 − φ) ≠ the typo."""
+    f = check_eq36_sin(rhs=mutated())
+    assert f.verdict == Verdict.REFUTED != REGISTRY["eq36-sin"].expect, f.evidence
+    c = f.counterexample
+    assert c
+    phi = math.atan(c["k1"] * c["S12"] * c["v_r"])
+    assert abs(math.sin(c["S13"] - phi) - as_float(c, phi)) > 1e-6
+
+
+# --- eq14-h2 -------------------------------------------------------------------------------
+
+def test_eq14_h2_counterexample_is_a_zero_of_the_denominator():
+    """Recomputed in floats: at k1 = v_r = 1, S12 = 0, S11 = −1 the denominator of h2 is 0."""
+    c = check_eq14_h2().counterexample
+    assert c == {"k1": 1.0, "v_r": 1.0, "S12": 0.0, "S11": -1.0}
+    assert _heading_gain(c["k1"], c["v_r"], c["S11"], c["S12"]) == 0.0
+
+
+@pytest.mark.parametrize("gain", [
+    pytest.param(lambda: 1 + k1 * v_r * S11**2 / (1 + _A**2), id="S11-squared"),
+    pytest.param(lambda: 1 + _A**2, id="S11-term-dropped"),
+])
+def test_eq14_h2_holds_for_a_denominator_without_real_zero(gain):
+    """A gain with no real zero in S11 flips 'holds if' to 'holds': the check can say more."""
+    f = check_eq14_h2(gain=gain())
+    assert f.verdict == Verdict.HOLDS != REGISTRY["eq14-h2"].expect, f.evidence
+
+
+@pytest.mark.xfail(strict=True, reason="finding: eq14-h2 always writes the condition as "
+                   "'S11 > zero' ('positive for larger S11'), whatever the sign of the gain")
+def test_eq14_h2_condition_points_the_right_way_for_a_sign_flipped_gain():
+    """With 1 − k1 v_r S11/(1 + (k1 S12 v_r)²) the denominator is > 0 only *below* its zero.
+
+    Take a point that satisfies the stated condition; the mutated denominator
+    must be positive there.
+    """
+    gain = 2 - eq13_heading_gain()          # 1 − k1 v_r S11 / (1 + (k1 S12 v_r)²)
+    f = check_eq14_h2(gain=gain)
+    assert f.verdict == Verdict.HOLDS_IF
+    names = {s.name: s for s in (S11, S12, k1, v_r)}
+    stated = sp.sympify(f.condition.split(" along")[0], locals=names)
+    pt = {k1: 1, v_r: 1, S12: 0, S11: 2}
+    assert bool(stated.subs(pt))                    # S11 = 2 satisfies the stated condition
+    assert 2 - _heading_gain(1.0, 1.0, 2.0, 0.0) > 0    # ... but the denominator is −1 there
+
+
+# --- remark4 -------------------------------------------------------------------------------
+
+def test_remark4_counterexample_recomputed_in_floats():
+    """At the paper's gains, v_r = 12, S12 = 0, S11 = −1/36: inside Ψ, and h2's denominator is 0."""
+    c = check_remark4().counterexample
+    assert c["k1"] == 3.0 and c["k2"] == 3.0 and c["k3"] == 2.0 and c["v_r"] == 12.0
+    assert c["S12"] == 0.0 and math.isclose(c["S11"], -1 / 36, rel_tol=1e-15)
+    psi = c["k1"] * c["k2"] * c["k3"] * abs(c["S11"])
+    assert math.isclose(psi, 0.5, rel_tol=1e-12) and psi < 1          # the point is in Ψ
+    den = _heading_gain(c["k1"], c["v_r"], c["S11"], c["S12"])
+    assert den <= 1e-15 and abs(den) <= 1e-15                         # ≤ 0 up to rounding
+    # exactly 0 in rational arithmetic: 1 + 3·12·(−1/36)/(1 + 0)
+    assert 1 + sp.Rational(3 * 12) * sp.Rational(-1, 36) == 0
+    # and h2 ∝ 1/den blows up just inside the zero: |1/den| > 1e6 a hair away
+    near = _heading_gain(3.0, 12.0, -1 / 36 * (1 - 1e-7), 0.0)
+    assert near > 0 and 1 / near > 1e6
+
+
+@pytest.mark.parametrize("psi, expected", [
+    pytest.param(lambda: k1 * v_r * sp.Abs(S11), Verdict.HOLDS, id="psi-k1-v_r-S11"),
+    pytest.param(lambda: 2 * k1 * v_r * sp.Abs(S11), Verdict.HOLDS, id="psi-2-k1-v_r-S11"),
+    # a valid set whose slack k2k3(1 + a²)/v_r + a² the certificate does not recognise
+    pytest.param(lambda: REMARK4_PSI + k1 * v_r * sp.Abs(S11), Verdict.NUMERIC_ONLY,
+                 id="psi-plus-k1-v_r-S11"),
+])
+def test_remark4_flips_for_a_set_that_controls_k1_v_r_S11(psi, expected):
+    """A Ψ that involves v_r keeps the zero of h2's denominator out: the verdict leaves 'refuted'."""
+    f = check_remark4(psi=psi())
+    assert f.verdict == expected != REGISTRY["remark4"].expect, f.evidence
+
+
+def test_remark4_refutes_a_still_wrong_set_with_the_search_counterexample():
+    """Ψ = {k1 k2 k3 v_r |S11| < 1} is also wrong; the clean point is outside it, so the
+    search's counterexample is reported — and it is inside Ψ on the zero set (floats)."""
+    f = check_remark4(psi=REMARK4_PSI * v_r)
+    assert f.verdict == Verdict.REFUTED, f.evidence
+    c = f.counterexample
+    assert c and "S11" not in c          # S11 is fixed by the zero set, not reported
+    s11 = -(1 + (c["k1"] * c["S12"] * c["v_r"])**2) / (c["k1"] * c["v_r"])
+    assert abs(_heading_gain(c["k1"], c["v_r"], s11, c["S12"])) < 1e-12
+    assert c["k1"] * c["k2"] * c["k3"] * c["v_r"] * abs(s11) < 1
