@@ -32,7 +32,7 @@ from ..design.scenario import Scenario
 from .compile import find_compiler
 
 __all__ = ["STRICT_CFLAGS", "Build", "HarnessRun", "build", "run_harness", "float_error",
-           "FloatError", "CompilerMissing"]
+           "FloatError", "CompilerMissing", "ns_per_call"]
 
 #: The flags generated code must compile under without a warning.
 STRICT_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
@@ -170,3 +170,81 @@ def float_error(scenario: Scenario, *, discretization: str = "rk4",
     max_abs = {k: float(np.max(np.abs(b[k][:, :n] - a[k][:, :n]))) for k in a}
     max_rel = {k: max_abs[k] / max(float(np.max(np.abs(a[k][:, :n]))), 1e-300) for k in a}
     return FloatError(max_abs, max_rel, float(runs["double"].t[n - 1]))
+
+
+_TIMING_DRIVER = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "@NAME@.h"
+@ARRAYS@
+int main(int argc, char **argv) {
+  long n = argc > 1 ? atol(argv[1]) : 100000L, k;
+  int rep, reps = argc > 2 ? atoi(argv[2]) : 5;
+  const casadi_real *arg[@NAME@_SZ_ARG + 1];
+  casadi_real *res[@NAME@_SZ_RES + 1];
+  casadi_int iw[@NAME@_SZ_IW + 1];
+  casadi_real w[@NAME@_SZ_W + 1];
+  double sink = 0;
+  struct timespec a, b;
+@SETUP@
+  for (rep = 0; rep < reps; ++rep) {
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    for (k = 0; k < n; ++k) {
+      in0[0] += 1e-12;
+      @NAME@(arg, res, iw, w, 0);
+      sink += out0[0];
+    }
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    printf("%.3f\n", ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / (double)n);
+  }
+  fprintf(stderr, "%g\n", sink);
+  return 0;
+}
+"""
+
+
+def ns_per_call(fn, args, *, calls: int = 100_000, repeat: int = 5) -> float:
+    """Median wall time (ns) of one call of ``fn`` compiled with ``-O2``, measured in C.
+
+    ``args`` are the input values (dense).  The first input's first entry moves
+    by 1e-12 per call and the first output is accumulated, so no call can be
+    hoisted out of the loop.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> x = ca.SX.sym('x', 2)
+    >>> ns_per_call(ca.Function('f', [x], [ca.sin(x[0]) * x[1]]), [[0.5, 2.0]],
+    ...             calls=1000, repeat=1) > 0
+    True
+    """
+    import casadi as ca
+    import statistics
+    name = fn.name()
+    cc = _cc()
+    arrays, setup = [], []
+    for i in range(fn.n_in()):
+        v = np.asarray(ca.DM(args[i]).full(), dtype=float).ravel(order="F")
+        if v.size == 0:
+            v = np.zeros(1)
+        arrays.append(f"static casadi_real in{i}[{v.size}] = {{"
+                      + ", ".join(repr(float(x)) for x in v) + "};")
+        setup.append(f"  arg[{i}] = in{i};")
+    for i in range(fn.n_out()):
+        arrays.append(f"static casadi_real out{i}[{max(fn.nnz_out(i), 1)}];")
+        setup.append(f"  res[{i}] = out{i};")
+    src = (_TIMING_DRIVER.replace("@NAME@", name).replace("@ARRAYS@", "\n".join(arrays))
+           .replace("@SETUP@", "\n".join(setup)))
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator(f"{name}.c", {"with_header": True})
+        gen.add(fn)
+        gen.generate(tmp + "/")
+        Path(tmp, "driver.c").write_text(src)
+        exe = Path(tmp, "driver")
+        _run([cc, "-O2", "-I", tmp, Path(tmp, "driver.c"), Path(tmp, f"{name}.c"), "-o", exe,
+              "-lm"])
+        out = subprocess.run([str(exe), str(calls), str(repeat)], capture_output=True,
+                             text=True, check=True).stdout
+    return statistics.median(float(x) for x in out.split())

@@ -32,10 +32,12 @@ examples:
   dsclab paper --out out/paper            reproduce Section IV (Fig. 2, Fig. 3) of the paper
   dsclab simulate --noise off --out out/run
   dsclab simulate --scenario my_robot.toml --integrator cvodes --out out/mine
+  dsclab simulate --controller backstepping --out out/bs
   dsclab check                            machine-check every step of the derivation
   dsclab check --only eq36 remark4 --format json
   dsclab codegen --out out/c --harness --with-plant && make -C out/c
   dsclab simulate --noise off --controller-lib out/c/libdsc.so --out out/c-run
+  dsclab complexity --out out/complexity  Remark 3: DSC vs backstepping, measured
   dsclab simulate --help                  options of one command
 """
 
@@ -79,7 +81,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``dsclab`` (subcommands ``simulate``, ``paper``, ``check``, ``codegen``)."""
+    """The argument parser of ``dsclab`` (see the epilog for the subcommands)."""
     parser = _Parser(
         prog="dsclab",
         description="dsclab: design, check, simulate and generate code for the adaptive "
@@ -108,6 +110,14 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--integrator", choices=("rk4", "cvodes"), default=None,
                      help="fixed-step compiled RK4, or CasADi's adaptive cvodes for stiff gain "
                           "sets (default: scenario)")
+    sim.add_argument("--controller", choices=("dsc", "backstepping"), default=None,
+                     help="the paper's DSC controller, or the backstepping baseline (filters "
+                          "replaced by exact derivatives along the nominal model) "
+                          "(default: scenario, dsc)")
+    sim.add_argument("--adaptation", choices=("sigma", "e-mod", "projection"), default=None,
+                     help="robustifying term of the adaptation laws (Remark 6): the paper's "
+                          "sigma-modification, e-modification or projection; constants from the "
+                          "scenario's [controller] table (default: scenario, sigma)")
     sim.add_argument("--discretization", choices=("continuous", "euler", "rk4"), default=None,
                      help="controller in continuous time (integrated with the plant) or as the "
                           "sampled-data step of generated C code, once per --dt "
@@ -172,6 +182,21 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--harness", action="store_true",
                      help="also closed_loop.c and dsc_reference.c/.h (implies --with-plant)")
     gen.add_argument("--force", action="store_true", help="overwrite existing files in DIR")
+
+    cpx = sub.add_parser(
+        "complexity", help="Remark 3 measured: DSC vs backstepping controller size",
+        description="Measure the size of the DSC and the backstepping controller at each level "
+                    "of the design (kinematics; + robot dynamics; + actuator dynamics): SymPy "
+                    "count_ops of x̄2, x̄3, u written in the inputs (and after cse), of "
+                    "everything evaluated per call, CasADi n_instructions, lines of generated C "
+                    "and time per call of the compiled C.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    cpx.add_argument("--out", type=Path, default=None, metavar="DIR",
+                     help="also write complexity.txt, complexity.json, complexity.png to DIR")
+    cpx.add_argument("--format", choices=("table", "json"), default="table",
+                     help="output format")
+    cpx.add_argument("--no-timing", action="store_true",
+                     help="skip the compiled-C timing (no compiler needed)")
     return parser
 
 
@@ -181,6 +206,10 @@ def _load_scenario(args) -> Scenario:
         scenario = scenario.with_noise(args.noise == "on")
     if getattr(args, "seed", None) is not None:
         scenario = scenario.with_noise(scenario.disturbance.kind != "none", seed=args.seed)
+    ctrl = {k: v for k, v in (("kind", getattr(args, "controller", None)),
+                              ("adaptation", getattr(args, "adaptation", None))) if v is not None}
+    if ctrl:
+        scenario = scenario.with_controller(**ctrl)
     changes = {k: getattr(args, k) for k in ("dt", "duration", "integrator", "discretization")
                if getattr(args, k, None) is not None}
     if changes:
@@ -279,6 +308,18 @@ def _cmd_codegen(args) -> int:
     return 0
 
 
+def _cmd_complexity(args) -> int:
+    import json as _json
+
+    from .complexity import complexity
+    table = complexity(timing=not args.no_timing)
+    print(table.to_text() if args.format == "table" else _json.dumps(table.to_dict(), indent=2))
+    if args.out is not None:
+        for p in table.write(args.out).values():
+            print(f"wrote {p}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``dsclab`` console script; returns the exit status."""
     parser = build_parser()
@@ -291,7 +332,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return {"simulate": _cmd_simulate, "paper": _cmd_paper,
-                "check": _cmd_check, "codegen": _cmd_codegen}[args.command](args)
+                "check": _cmd_check, "codegen": _cmd_codegen,
+                "complexity": _cmd_complexity}[args.command](args)
     except ScenarioError as exc:
         print(f"dsclab {args.command}: error: {exc}", file=sys.stderr)
         return 2

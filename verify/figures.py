@@ -99,7 +99,8 @@ def _other(ax: Axes, other: Trace | None, label: str, signal: str, rows: tuple[i
 
 
 def fig2(trace: Trace, *, paper: PaperCurves | None = None, path: str | Path | None = None,
-         other: Trace | None = None, other_label: str | None = None) -> Figure:
+         other: Trace | None = None, other_label: str | None = None,
+         backstepping: Trace | None = None) -> Figure:
     """Fig. 2: (a) x–y trajectory, (b) S11, (c) S12, (d) S̄13 against time.
 
     Parameters
@@ -114,6 +115,9 @@ def fig2(trace: Trace, *, paper: PaperCurves | None = None, path: str | Path | N
         A second run drawn as thin dashed lines (e.g. noise-free next to noisy).
     other_label
         Legend label of ``other``; default ``"other"``.
+    backstepping
+        The same run with the backstepping controller, drawn dash-dot in
+        (b)–(d) as in the paper.
 
     Returns
     -------
@@ -125,7 +129,7 @@ def fig2(trace: Trace, *, paper: PaperCurves | None = None, path: str | Path | N
     >>> from dsclab.verify.trace import Trace
     >>> tr = Trace.empty(61); tr.t[:] = np.linspace(0, 60, 61)
     >>> tr.x1[:] = 0.0; tr.ref[:] = 0.0; tr.S1[:] = 0.0
-    >>> fig = fig2(tr)
+    >>> fig = fig2(tr, backstepping=tr)
     >>> len(fig.axes), [float(v) for v in fig.axes[1].get_xlim()]
     (4, [0.0, 60.0])
     """
@@ -142,10 +146,12 @@ def fig2(trace: Trace, *, paper: PaperCurves | None = None, path: str | Path | N
               (d, "S13", "(d) tracking error S̄13", "S̄13 (rad)", "lower right"))
     for i, (ax, name, title, ylabel, loc) in enumerate(panels):
         _sim(ax, trace, trace.S1[i], label="DSC (simulated)")
+        if backstepping is not None:
+            _sim(ax, backstepping, backstepping.S1[i], label="backstepping (simulated)",
+                 color="C2", ls=_DASHDOT)
         _paper(ax, curves, f"{name}_dsc", label="paper, digitized (DSC)")
-        if name == "S11":
-            _paper(ax, curves, "S11_bs", label="paper, digitized (backstepping)",
-                   color="C2", marker="s")
+        _paper(ax, curves, f"{name}_bs", label="paper, digitized (backstepping)",
+               color="C2", marker="s")
         _other(ax, other, label, "S1", (i,))
         _time_limits(ax, trace)
         _decorate(ax, title, "time t (s)", ylabel, loc)
@@ -233,7 +239,8 @@ def _maybe_save(fig: Figure, path: str | Path | None) -> Figure:
 
 
 def save_figures(trace: Trace, out_dir: str | Path, *, other: Trace | None = None,
-                 other_label: str | None = None) -> dict[str, Path]:
+                 other_label: str | None = None,
+                 backstepping: Trace | None = None) -> dict[str, Path]:
     """Write ``fig2.png`` and ``fig3.png`` of ``trace`` into ``out_dir`` (created if needed).
 
     Parameters
@@ -242,8 +249,8 @@ def save_figures(trace: Trace, out_dir: str | Path, *, other: Trace | None = Non
         The simulated run.
     out_dir
         Output folder.
-    other, other_label
-        As for :func:`fig2`.
+    other, other_label, backstepping
+        As for :func:`fig2` (``backstepping`` is drawn in Fig. 2 only).
 
     Returns
     -------
@@ -265,7 +272,8 @@ def save_figures(trace: Trace, out_dir: str | Path, *, other: Trace | None = Non
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     out = {}
-    for name, make in (("fig2", fig2), ("fig3", fig3)):
-        out[name] = out_dir / f"{name}.png"
-        make(trace, path=out[name], other=other, other_label=other_label)
+    out["fig2"] = out_dir / "fig2.png"
+    fig2(trace, path=out["fig2"], other=other, other_label=other_label, backstepping=backstepping)
+    out["fig3"] = out_dir / "fig3.png"
+    fig3(trace, path=out["fig3"], other=other, other_label=other_label)
     return out

@@ -6,17 +6,21 @@ the rms difference per panel.  Later features add a step to :data:`PAPER_STEPS`.
 
 Output directory layout::
 
-    DIR/fig2.png, DIR/fig3.png          noisy run (solid), noise-free run (dashed), paper (markers)
+    DIR/fig2.png, DIR/fig3.png          noisy run (solid), noise-free run (dashed), paper (markers);
+                                        Fig. 2(b)-(d) also backstepping (dash-dot), as in the paper
     DIR/noise/trace.npz, summary.json   the paper's run, τ_d ~ N(0, 0.5)
     DIR/noise-free/trace.npz, ...       the same without disturbance
+    DIR/backstepping/trace.npz, ...     the paper's run with the backstepping baseline
     DIR/comparison.txt, comparison.json  rms difference to the digitized curves, per panel
     DIR/checks.txt, checks.json         ``dsclab check``: every derivation step with its verdict
+    DIR/complexity.txt, .json, .png     Remark 3 measured: DSC vs backstepping, level by level
     DIR/summary.txt                     what was run and what came out
 
 Examples
 --------
->>> [name for name, _ in PAPER_STEPS]
-['simulate', 'compare with the digitized paper curves', 'machine-check the derivation']
+>>> [name for name, _ in PAPER_STEPS]  # doctest: +NORMALIZE_WHITESPACE
+['simulate', 'compare with the digitized paper curves', 'machine-check the derivation',
+ 'measure Remark 3 (complexity)']
 """
 
 from __future__ import annotations
@@ -45,13 +49,16 @@ class PaperContext:
 
 
 def _step_simulate(ctx: PaperContext) -> None:
-    base = ctx.scenario
-    for key, scen in (("noise", base.with_noise(True)), ("noise-free", base.with_noise(False))):
+    base = ctx.scenario.with_controller(kind="dsc")
+    runs = (("noise", base.with_noise(True)), ("noise-free", base.with_noise(False)),
+            ("backstepping", base.with_noise(True).with_controller(kind="backstepping")))
+    for key, scen in runs:
         ctx.runs[key] = run_simulation(scen, ctx.out / key, progress=ctx.progress, figures=False)
         ctx.files.update({f"{key}/{k}": v for k, v in ctx.runs[key].files.items()})
     from .figures import save_figures
     ctx.files.update(save_figures(ctx.runs["noise"].trace, ctx.out,
-                                  other=ctx.runs["noise-free"].trace, other_label="noise-free"))
+                                  other=ctx.runs["noise-free"].trace, other_label="noise-free",
+                                  backstepping=ctx.runs["backstepping"].trace))
     for key, run in ctx.runs.items():
         s = run.summary
         ctx.lines.append(
@@ -66,7 +73,7 @@ def _step_compare(ctx: PaperContext) -> None:
     from .paper_data import compare
     texts, data = [], {}
     for key, run in ctx.runs.items():
-        cmp = compare(run.trace)
+        cmp = compare(run.trace, controller="backstepping" if key == "backstepping" else "dsc")
         data[key] = cmp.to_dict()
         texts.append(f"# {key} run vs the paper's digitized curves\n{cmp.to_text()}\n")
     (ctx.out / "comparison.txt").write_text("\n".join(texts), encoding="utf-8")
@@ -92,11 +99,20 @@ def _step_check(ctx: PaperContext) -> None:
                              + (r.condition or r.corrected or r.evidence)[:150])
 
 
+def _step_complexity(ctx: PaperContext) -> None:
+    from .complexity import complexity
+    table = complexity()
+    ctx.files.update({k: v for k, v in table.write(ctx.out).items()})
+    ctx.lines.append("")
+    ctx.lines += table.to_text().splitlines()
+
+
 #: The main job, in order: (name, step).  Each step reads and extends the context.
 PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("simulate", _step_simulate),
     ("compare with the digitized paper curves", _step_compare),
     ("machine-check the derivation", _step_check),
+    ("measure Remark 3 (complexity)", _step_complexity),
 ]
 
 

@@ -276,7 +276,8 @@ def _path_diff(trace: Trace, curves: PaperCurves) -> PanelDiff:
                      uncertainty=unc)
 
 
-def compare(trace: Trace, curves: PaperCurves | None = None) -> Comparison:
+def compare(trace: Trace, curves: PaperCurves | None = None, *,
+            controller: str = "dsc") -> Comparison:
     """Differences between ``trace`` and the digitized paper curves, panel by panel.
 
     For each digitized column the simulation has (S11, S12, S̄13 of Fig. 2 (DSC),
@@ -291,6 +292,9 @@ def compare(trace: Trace, curves: PaperCurves | None = None) -> Comparison:
         A simulated run.
     curves
         The digitized curves; default :func:`paper_curves`.
+    controller
+        ``"dsc"`` (every panel) or ``"backstepping"``: only the dash-dot
+        backstepping curves of Fig. 2(b)–(d) that were digitized (S11).
 
     Returns
     -------
@@ -310,12 +314,19 @@ def compare(trace: Trace, curves: PaperCurves | None = None) -> Comparison:
     (120, 0.01, 0.01)
     """
     curves = paper_curves() if curves is None else curves
+    if controller not in ("dsc", "backstepping"):
+        raise ValueError(f"controller: expected 'dsc' or 'backstepping', got {controller!r}")
+    pairs = _PAIRS
+    if controller == "backstepping":
+        pairs = {k.replace("_dsc", "_bs"): v for k, v in _PAIRS.items() if k.endswith("_dsc")}
+        pairs = {k: v for k, v in pairs.items() if np.isfinite(curves.fig2[k]).any()}
     rows = []
-    for panel, (fig, signal, i) in _PAIRS.items():
+    for panel, (fig, signal, i) in pairs.items():
         paper = getattr(curves, fig)[panel]
         keep = ~np.isnan(paper) & (curves.t >= trace.t[0]) & (curves.t <= trace.t[-1])
         t = curves.t[keep]
         sim = np.interp(t, trace.t, getattr(trace, signal)[i])
         rows.append(_panel_diff(panel, t, sim, paper[keep]))
-    rows.append(_path_diff(trace, curves))
+    if controller == "dsc":
+        rows.append(_path_diff(trace, curves))
     return Comparison(rows=rows)

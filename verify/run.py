@@ -42,7 +42,10 @@ class RunResult:
     def report(self) -> str:
         """A few human-readable lines about the run."""
         s = self.summary
-        lines = [f"scenario {s.get('scenario')}: {s.get('integrator')} dt = {s.get('dt')} s, "
+        ctrl = s.get("controller", "dsc")
+        if s.get("adaptation", "sigma") != "sigma":
+            ctrl += f", {s['adaptation']} adaptation"
+        lines = [f"scenario {s.get('scenario')} ({ctrl}): {s.get('integrator')} dt = {s.get('dt')} s, "
                  f"{s.get('duration')} s simulated in {s.get('run_seconds', 0):.3f} s "
                  f"({'compiled C' if s.get('native') else 'CasADi VM'}"
                  + (f", controller from {Path(s['controller_lib']).name}"

@@ -133,7 +133,8 @@ class Trace:
         out["max_abs_u"] = float(np.max(np.abs(self.u)))
         out["final_ahat"] = [float(v) for v in self.ahat[:, -1]]
         for key in ("scenario", "integrator", "dt", "noise", "seed", "native", "compile_seconds",
-                    "run_seconds", "duration", "discretization", "controller_lib"):
+                    "run_seconds", "duration", "discretization", "controller_lib", "controller",
+                    "adaptation"):
             if key in self.meta:
                 out[key] = self.meta[key]
         return out

@@ -153,3 +153,34 @@ def test_simulate_with_controller_lib_from_codegen(tmp_path, capsys):
     assert main(["simulate", "--controller-lib", str(lib), "--dt", "0.002", "--duration", "1",
                  "--out", str(tmp_path / "run")]) == 2
     assert "simulation.dt" in capsys.readouterr().err
+
+
+def test_simulate_backstepping_and_adaptation_options(tmp_path, capsys):
+    assert main(["simulate", "--controller", "backstepping", "--noise", "off", "--duration",
+                 "1", "--out", str(tmp_path / "bs")]) == 0
+    assert "(backstepping)" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "bs" / "summary.json").read_text())
+    assert summary["controller"] == "backstepping"
+    assert main(["simulate", "--adaptation", "projection", "--duration", "1",
+                 "--out", str(tmp_path / "pr")]) == 0
+    assert "projection adaptation" in capsys.readouterr().out
+    assert main(["simulate", "--controller", "backstepping", "--discretization", "euler",
+                 "--out", str(tmp_path / "x")]) == 2
+    assert main(["codegen", "--out", str(tmp_path / "c"), "--scenario",
+                 str(_bs_scenario(tmp_path))]) == 2
+    assert "controller.kind" in capsys.readouterr().err
+
+
+def _bs_scenario(tmp_path):
+    from dsclab.design import Scenario
+    path = tmp_path / "bs.toml"
+    Scenario.paper().with_controller(kind="backstepping").to_toml(path)
+    return path
+
+
+def test_complexity_command(tmp_path, capsys):
+    assert main(["complexity", "--no-timing", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "backstepping / DSC at level 3" in out and (tmp_path / "complexity.png").exists()
+    assert main(["complexity", "--no-timing", "--format", "json"]) == 0
+    assert json.loads(capsys.readouterr().out)["rows"][0]["level"] == 1
