@@ -8,7 +8,10 @@ A schedule is a list of contiguous segments; on each,
 
 This covers every line of the paper's schedule (e.g. 0.25(1 − cos(πt/5)) is
 offset 0.25, amplitude −0.25, period 10 s) without evaluating any string.
-After the last segment its formula continues.
+After the last segment its formula continues.  For long runs,
+:meth:`Schedule.looped` appends a smooth return to the initial velocities and
+:meth:`Schedule.repeated` plays a schedule several times back to back;
+:meth:`Schedule.jumps` lists where the reference velocities are discontinuous.
 
 Examples
 --------
@@ -20,7 +23,10 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, fields
+from fractions import Fraction
 from typing import Any, Mapping, Sequence
 
 import sympy as sp
@@ -63,6 +69,19 @@ class Segment:
         if self.v_amplitude != 0.0 and self.v_period <= 0.0:
             raise ScenarioError(f"{where}.v_period", "a positive number when v_amplitude != 0",
                                 self.v_period)
+
+    def values(self, t: float) -> tuple[float, float, float]:
+        """(v_r, ω_r, v̇_r) of this segment's formula at ``t`` (also outside [t_start, t_end)).
+
+        Examples
+        --------
+        >>> [round(v, 6) for v in Segment(0, 5, v_offset=0.25, v_amplitude=-0.25,
+        ...                               v_period=10).values(2.5)]
+        [0.25, 0.0, 0.15708]
+        """
+        w = 2.0 * math.pi / self.v_period if self.v_amplitude != 0.0 else 0.0
+        v = self.v_offset + self.v_amplitude * math.cos(w * t)
+        return v, self.omega_gain * v + self.omega_offset, -self.v_amplitude * w * math.sin(w * t)
 
 
 @dataclass(frozen=True)
@@ -117,6 +136,216 @@ class Schedule:
         """The segments as plain tables (for TOML)."""
         return [{f.name: getattr(s, f.name) for f in fields(Segment)} for s in self.segments]
 
+    @property
+    def end(self) -> float:
+        """t_end of the last segment (s), where the schedule's own data ends.
+
+        Examples
+        --------
+        >>> Schedule.from_list([{'t_start': 0, 't_end': 2.5}]).end
+        2.5
+        """
+        return self.segments[-1].t_end
+
+    def repeated(self, n: int, *, period: float | None = None) -> "Schedule":
+        """The segments played ``n`` times back to back, copy k shifted by k · ``period``.
+
+        Parameters
+        ----------
+        n
+            Number of copies, an integer ≥ 1.
+        period
+            Shift between copies (s); default :attr:`end`.  A period longer
+            than :attr:`end` stretches the last segment of each copy to the
+            next copy (its formula continues, as after the last segment).
+
+        Returns
+        -------
+        Schedule
+            Its values at t and t + k · period agree for 0 ≤ t < period.  The
+            last segment ends at n · period; after it its formula continues.
+
+        Raises
+        ------
+        ScenarioError
+            For ``n`` not an integer ≥ 1, ``period`` not a number ≥ :attr:`end`,
+            or a ``period`` that is not a whole multiple of the ``v_period`` of
+            every oscillating segment: the formula is written in absolute time
+            (module docstring), so only then is a shifted copy the same
+            function of the time since its own start.
+
+        Notes
+        -----
+        Repetition does not make the seam continuous: for the paper's schedule
+        v_r jumps from 0.5 m/s (end of the straight line 50–60 s) to 0 (start
+        of the first segment) at every t = 60 k (:meth:`jumps`), and the
+        paper's closed loop diverges right there (the filters (16), (23)
+        differentiate the step).  :meth:`looped` first appends a smooth return.
+
+        Examples
+        --------
+        >>> s = Schedule.from_list([{'t_start': 0, 't_end': 5, 'v_offset': 0.25,
+        ...                          'v_amplitude': -0.25, 'v_period': 10},
+        ...                         {'t_start': 5, 't_end': 10, 'v_offset': 0.5}])
+        >>> r = s.repeated(3)
+        >>> len(r.segments), r.end
+        (6, 30.0)
+        >>> [round(v, 9) for v in r.evaluate(22.5)] == [round(v, 9) for v in s.evaluate(2.5)]
+        True
+        >>> s.repeated(0)
+        Traceback (most recent call last):
+        ...
+        dsclab.design.errors.ScenarioError: n: expected an integer >= 1, got 0
+        """
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ScenarioError("n", "an integer >= 1", n)
+        end = self.end
+        if period is None:
+            period = end
+        period = check_number("period", period, positive=True)
+        if period < end:
+            raise ScenarioError("period", f"a number >= the schedule's end {end:g} s", period)
+        for i, seg in enumerate(self.segments):
+            if seg.v_amplitude == 0.0:
+                continue
+            if not _is_multiple(period, seg.v_period):
+                raise ScenarioError(
+                    "period", f"a whole multiple of every oscillating segment's v_period "
+                    f"(segments[{i}].v_period = {seg.v_period:g} s)", period)
+        if n == 1 and period == end:
+            return self
+        last = len(self.segments) - 1
+        segs = []
+        for k in range(n):
+            shift = k * period
+            for i, seg in enumerate(self.segments):
+                t_end = (k + 1) * period if i == last else seg.t_end + shift
+                segs.append(dataclasses.replace(seg, t_start=seg.t_start + shift, t_end=t_end))
+        return Schedule(tuple(segs))
+
+    def looped(self, *, ramp: float, period: float | None = None,
+               atol: float = 1e-12) -> "Schedule":
+        """One cycle that :meth:`repeated` can play without a jump at the seam.
+
+        After :attr:`end` a half-cosine ramp of ``ramp`` seconds takes (v_r, ω_r)
+        from their values at :attr:`end` back to their values at t = 0 with
+        v̇_r = 0 at both ends; then they are held until ``period``.
+
+        Parameters
+        ----------
+        ramp
+            Duration of the ramp (s).  The ramp is a segment with
+            ``v_period = 2 · ramp``, so :attr:`end` must be a whole multiple of
+            ``2 · ramp`` (the formula is in absolute time).
+        period
+            Length of the cycle (s); default the smallest whole multiple of
+            every oscillating segment's ``v_period`` (the ramp's included) that
+            is at least :attr:`end` + ``ramp``.
+        atol
+            Tolerance of the checks below.
+
+        Returns
+        -------
+        Schedule
+            This schedule plus the ramp (and the hold, when ``period`` is
+            longer than :attr:`end` + ``ramp``); ``jumps(period=period)`` of it
+            is empty.
+
+        Raises
+        ------
+        ScenarioError
+            Naming ``ramp`` when v̇_r is not 0 at :attr:`end` or at t = 0, when
+            v_r is equal at both but ω_r is not (a ramp in v_r cannot carry
+            ω_r), or when :attr:`end` is not a multiple of ``2 · ramp``; naming
+            ``period`` when it is too short or not a multiple of every
+            oscillating segment's ``v_period``.
+
+        Examples
+        --------
+        The paper's schedule ends at 0.5 m/s and starts at rest: a 15 s ramp and
+        a 15 s hold give a 90 s cycle (a multiple of its 10 s and 15 s periods).
+
+        >>> from dsclab.design.scenario import Scenario
+        >>> ref = Scenario.paper().reference
+        >>> ref.jumps(period=60.0)
+        [(60.0, -0.5, 0.0, 0.0)]
+        >>> cyc = ref.looped(ramp=15.0)
+        >>> cyc.end, cyc.jumps(period=90.0), cyc.repeated(2).jumps()
+        (90.0, [], [])
+        """
+        ramp = check_number("ramp", ramp, positive=True)
+        end, first, last = self.end, self.segments[0], self.segments[-1]
+        (va, wa, da), (vb, wb, db) = last.values(end), first.values(0.0)
+        if abs(da) > atol or abs(db) > atol:
+            raise ScenarioError("ramp", "a schedule with v̇_r = 0 at its end and at t = 0",
+                                detail=f"v̇_r = {da:g} at {end:g} s, {db:g} at 0 s")
+        if not _is_multiple(end, 2.0 * ramp):
+            raise ScenarioError("ramp", f"a divisor of half the schedule's end {end:g} s "
+                                "(the ramp's cosine has period 2·ramp)", ramp)
+        if abs(va - vb) > atol:
+            gain = (wa - wb) / (va - vb)
+            ramp_seg = Segment(end, end + ramp, v_offset=(va + vb) / 2,
+                               v_amplitude=(va - vb) / 2, v_period=2.0 * ramp,
+                               omega_gain=gain, omega_offset=wa - gain * va)
+        elif abs(wa - wb) > atol:
+            raise ScenarioError("ramp", "a schedule whose ω_r differs at end and start only "
+                                "where v_r does", detail=f"v_r = {va:g} at both, ω_r {wa:g} vs {wb:g}")
+        else:
+            ramp_seg = Segment(end, end + ramp, v_offset=va, omega_offset=wa)
+        periods = [sg.v_period for sg in (*self.segments, ramp_seg) if sg.v_amplitude != 0.0]
+        if period is None:
+            base = _lcm(periods) if periods else ramp
+            period = base * math.ceil((end + ramp) / base - 1e-9)
+        period = check_number("period", period, positive=True)
+        if period < end + ramp - atol:
+            raise ScenarioError("period", f"at least end + ramp = {end + ramp:g} s", period)
+        segs = (*self.segments, ramp_seg)
+        if period > end + ramp + atol:
+            segs += (Segment(end + ramp, period, v_offset=vb, omega_offset=wb),)
+        out = Schedule(segs)
+        out.repeated(1, period=period)  # validates the period against every v_period
+        return out
+
+    def jumps(self, *, period: float | None = None, atol: float = 1e-12
+              ) -> list[tuple[float, float, float, float]]:
+        """Discontinuities of (v_r, ω_r, v̇_r) at the segment boundaries.
+
+        Parameters
+        ----------
+        period
+            When given, also check the seam of :meth:`repeated` with this
+            period: the last formula at ``period`` against the first at 0
+            (reported at t = ``period``).
+        atol
+            Jumps with every component at most this large are not reported.
+
+        Returns
+        -------
+        list of (t, Δv_r, Δω_r, Δv̇_r)
+            Value right of ``t`` minus the limit from the left.
+
+        Examples
+        --------
+        >>> s = Schedule.from_list([{'t_start': 0, 't_end': 5, 'v_offset': 0.25,
+        ...                          'v_amplitude': -0.25, 'v_period': 10},
+        ...                         {'t_start': 5, 't_end': 10, 'v_offset': 0.5}])
+        >>> s.jumps()
+        []
+        >>> [tuple(round(x, 9) + 0.0 for x in j) for j in s.jumps(period=10.0)]
+        [(10.0, -0.5, 0.0, 0.0)]
+        """
+        out = []
+        # (t, formula on the left, formula on the right, time to evaluate it at)
+        pairs = [(b.t_start, a, b, b.t_start)
+                 for a, b in zip(self.segments[:-1], self.segments[1:])]
+        if period is not None:
+            pairs.append((float(period), self.segments[-1], self.segments[0], 0.0))
+        for t, left, right, t_right in pairs:
+            d = tuple(r - l for r, l in zip(right.values(t_right), left.values(t)))
+            if max(abs(x) for x in d) > atol:
+                out.append((t, *d))
+        return out
+
     def expressions(self) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
         """(v_r, ω_r, v̇_r) as SymPy expressions in ``t`` with piecewise-constant coefficients.
 
@@ -164,3 +393,17 @@ class Schedule:
             f = sp.lambdify([t_sym], list(self.expressions()), modules="math")
             object.__setattr__(self, "_numeric", f)
         return tuple(float(v) for v in f(float(t)))
+
+
+def _is_multiple(x: float, base: float) -> bool:
+    """Whether x is a whole multiple of base (relative tolerance 1e-9)."""
+    ratio = x / base
+    return round(ratio) >= 1 and abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio)
+
+
+def _lcm(values: Sequence[float]) -> float:
+    """Least common multiple of positive numbers given to 1e-6 (as fractions)."""
+    fr = [Fraction(v).limit_denominator(10**6) for v in values]
+    num = math.lcm(*(f.numerator for f in fr))
+    den = math.gcd(*(f.denominator for f in fr))
+    return float(Fraction(num, den))

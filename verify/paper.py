@@ -14,13 +14,14 @@ Output directory layout::
     DIR/comparison.txt, comparison.json  rms difference to the digitized curves, per panel
     DIR/checks.txt, checks.json         ``dsclab check``: every derivation step with its verdict
     DIR/complexity.txt, .json, .png     Remark 3 measured: DSC vs backstepping, level by level
+    DIR/adaptation.txt, .json, .png     Remark 6: sigma-mod, e-mod, projection over 600 s
     DIR/summary.txt                     what was run and what came out
 
 Examples
 --------
 >>> [name for name, _ in PAPER_STEPS]  # doctest: +NORMALIZE_WHITESPACE
 ['simulate', 'compare with the digitized paper curves', 'machine-check the derivation',
- 'measure Remark 3 (complexity)']
+ 'measure Remark 3 (complexity)', 'Remark 6 adaptation study (600 s)']
 """
 
 from __future__ import annotations
@@ -107,12 +108,21 @@ def _step_complexity(ctx: PaperContext) -> None:
     ctx.lines += table.to_text().splitlines()
 
 
+def _step_adaptation(ctx: PaperContext) -> None:
+    from .adaptation_study import adaptation_study
+    study = adaptation_study(ctx.scenario, progress=ctx.progress, out=ctx.out)
+    ctx.files.update(study.files)
+    ctx.lines.append("")
+    ctx.lines += study.report().splitlines()
+
+
 #: The main job, in order: (name, step).  Each step reads and extends the context.
 PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("simulate", _step_simulate),
     ("compare with the digitized paper curves", _step_compare),
     ("machine-check the derivation", _step_check),
     ("measure Remark 3 (complexity)", _step_complexity),
+    ("Remark 6 adaptation study (600 s)", _step_adaptation),
 ]
 
 
