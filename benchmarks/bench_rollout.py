@@ -507,6 +507,42 @@ def main() -> int:
                      "full_function_buffer_seconds": t_buf["median"],
                      "full_function_plain_seconds": t_plain["median"]}}
 
+    # -- 6. dsclab's own python-control systems, and backstepping vs DSC per call in C
+    say()
+    say("6. dsclab.design.pcontrol: the interconnected python-control systems (compiled "
+        "blocks) vs simulate(), noise-free paper run, 60 s")
+    from dsclab.design.pcontrol import simulate_with_control
+    scen = Scenario.load("paper-noise-free")
+    pc_times, pc_trace = [], None
+    for _ in range(1 if ARGS.quick else 3):
+        t0 = time.perf_counter()
+        pc_trace = simulate_with_control(scen, rtol=1e-10, atol=1e-12, method="LSODA")
+        pc_times.append(time.perf_counter() - t0)
+    sim_tr = simulate(scen)
+    k = np.searchsorted(sim_tr.t, pc_trace.t)
+    dS1 = float(np.max(np.abs(pc_trace.S1 - sim_tr.S1[:, k])))
+    pc_med = statistics.median(pc_times)
+    say(f"   input_output_response (LSODA, rtol 1e-10, atol 1e-12): median {pc_med:.2f} s, "
+        f"max |dS1| vs simulate() = {dS1:.2e}; simulate() warm {base_t:.4f} s -> "
+        f"ratio {pc_med / base_t:.0f}x")
+    from dsclab.design.functions import backstepping_function, controller_function
+    from dsclab.verify.cbuild import CompilerMissing, ns_per_call
+    X0 = initial_state(scen)
+    ref0 = np.r_[X0[7:10], scen.reference.evaluate(1.0)]
+    common = [X0[0:3], X0[3:5] + 0.1, X0[5:7] + 0.1, ref0, X0[10:18], scen.gains.vector()]
+    try:
+        ns_dsc = ns_per_call(controller_function(), common)
+        ns_bs = ns_per_call(backstepping_function(),
+                            [*common, np.full(4, 0.01), scen.physical.vector()])
+        say(f"   one controller call in C (-O2, all outputs): DSC {ns_dsc:.0f} ns, "
+            f"backstepping {ns_bs:.0f} ns -> ratio {ns_bs / ns_dsc:.2f}")
+    except CompilerMissing:
+        ns_dsc = ns_bs = None
+        say("   no C compiler: per-call C timing skipped")
+    report["pcontrol"] = {"median_seconds": pc_med, "max_abs_dS1": dS1,
+                          "ratio_vs_dsclab_simulate": pc_med / base_t,
+                          "ns_per_call_dsc": ns_dsc, "ns_per_call_backstepping": ns_bs}
+
     if ARGS.json:
         with open(ARGS.json, "w", encoding="utf-8") as fh:
             json.dump(report, fh, indent=2)

@@ -58,6 +58,51 @@ __all__ = ["differentiate", "backstepping_chain", "BACKSTEPPING_INPUTS", "input_
 BACKSTEPPING_INPUTS = {"ref_hi": REF_HI, "phys": PHYSICAL}
 
 
+class _Sinc(sp.Function):
+    """sinc whose derivatives stay symbolic (:class:`_SincD`), so they can be evaluated safely."""
+
+    nargs = 1
+
+    def fdiff(self, argindex=1):
+        return _SincD(self.args[0], 1)
+
+
+class _SincD(sp.Function):
+    """The n-th derivative of sinc at x (arguments x, n)."""
+
+    nargs = 2
+
+    def fdiff(self, argindex=1):
+        if argindex != 1:
+            raise sp.ArgumentIndexError(self, argindex)
+        return _SincD(self.args[0], self.args[1] + 1)
+
+
+#: Below this |x| the derivatives of sinc use their Taylor series (the closed forms are 0/0 at 0).
+SINC_SERIES_BELOW = 1e-2
+
+
+def _lower_sinc(expr: sp.Expr) -> sp.Expr:
+    """Replace :class:`_Sinc` by sinc and :class:`_SincD` by a form that is finite at 0.
+
+    Examples
+    --------
+    >>> x = sp.Symbol('x', real=True)
+    >>> e = _lower_sinc(sp.diff(_Sinc(x), x))
+    >>> float(e.subs(x, 0)), round(float(e.subs(x, 0.5)), 12) == round(float(sp.diff(sp.sinc(x), x).subs(x, 0.5)), 12)
+    (0.0, True)
+    """
+    z = sp.Dummy("z", real=True)
+
+    def d(x, n):
+        n = int(n)
+        exact = sp.diff(sp.sin(z) / z, z, n)
+        series = sp.series(sp.sin(z) / z, z, 0, 12).removeO().diff(z, n)
+        return sp.Piecewise((series.subs(z, x), sp.Abs(x) < SINC_SERIES_BELOW),
+                            (exact.subs(z, x), True))
+    return expr.replace(_SincD, d).replace(_Sinc, sp.sinc)
+
+
 def input_rates() -> dict:
     """Rates of the controller's inputs along the nominal closed loop (see module docstring).
 
@@ -116,7 +161,8 @@ def differentiate(targets: Iterable[sp.Symbol], defined: Mapping[sp.Symbol, sp.E
     known = {} if known is None else known
     rate_defs: dict = {}
     out: list[Definition] = []
-    table = dict(defined)
+    # sinc's derivative is 0/0 at 0 in closed form: differentiate a symbolic stand-in
+    table = {k: v.replace(sp.sinc, _Sinc) for k, v in defined.items()}
 
     def D(s):
         if s in known:
@@ -139,7 +185,7 @@ def differentiate(targets: Iterable[sp.Symbol], defined: Mapping[sp.Symbol, sp.E
         else:               # an input: its rate is the definition
             total = expr
         known[s] = ds
-        out.append(Definition(ds, total, f"d/dt {s.name}"))
+        out.append(Definition(ds, _lower_sinc(total), f"d/dt {s.name}"))
         table[ds] = total
         return ds
 

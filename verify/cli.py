@@ -38,6 +38,7 @@ examples:
   dsclab codegen --out out/c --harness --with-plant && make -C out/c
   dsclab simulate --noise off --controller-lib out/c/libdsc.so --out out/c-run
   dsclab complexity --out out/complexity  Remark 3: DSC vs backstepping, measured
+  dsclab analyze --out out/analysis       poles and damping about a straight line
   dsclab simulate --help                  options of one command
 """
 
@@ -183,6 +184,23 @@ def build_parser() -> argparse.ArgumentParser:
                      help="also closed_loop.c and dsc_reference.c/.h (implies --with-plant)")
     gen.add_argument("--force", action="store_true", help="overwrite existing files in DIR")
 
+    ana = sub.add_parser(
+        "analyze", help="linearize the closed loop about a straight line: poles, damping",
+        description="Linearize the DSC closed loop (error coordinates, CasADi's exact Jacobian, "
+                    "compared with control.linearize) about tracking a straight line at "
+                    "constant v_r, print poles, damping, natural frequencies and bandwidths, and "
+                    "with --out draw the DSC filters (16), (23) against the motor pole and the "
+                    "closed-loop bandwidth (filters.png).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    _add_run_options(ana)
+    ana.add_argument("--v-r", type=_positive("v_r"), default=0.5, metavar="M_PER_S",
+                     help="reference speed of the straight line")
+    ana.add_argument("--ahat-frozen", type=_positive("ahat"), nargs=4, default=None,
+                     metavar="A", help="freeze the four estimates at these values instead of "
+                                       "keeping them as states at their equilibrium")
+    ana.add_argument("--out", type=Path, default=None, metavar="DIR",
+                     help="also write analysis.txt, analysis.json, filters.png")
+
     cpx = sub.add_parser(
         "complexity", help="Remark 3 measured: DSC vs backstepping controller size",
         description="Measure the size of the DSC and the backstepping controller at each level "
@@ -308,6 +326,21 @@ def _cmd_codegen(args) -> int:
     return 0
 
 
+def _cmd_analyze(args) -> int:
+    from .analyze import EquilibriumError, analyze
+    scenario = Scenario.load(args.scenario)
+    try:
+        result = analyze(scenario, v_r=args.v_r, out=args.out,
+                         ahat="states" if args.ahat_frozen is None else tuple(args.ahat_frozen))
+    except EquilibriumError as exc:
+        print(f"dsclab analyze: {exc}", file=sys.stderr)
+        return 1
+    print(result.report())
+    if args.out is not None:
+        print(f"wrote {args.out}/analysis.txt, analysis.json, filters.png")
+    return 0
+
+
 def _cmd_complexity(args) -> int:
     import json as _json
 
@@ -333,7 +366,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return {"simulate": _cmd_simulate, "paper": _cmd_paper,
                 "check": _cmd_check, "codegen": _cmd_codegen,
-                "complexity": _cmd_complexity}[args.command](args)
+                "complexity": _cmd_complexity, "analyze": _cmd_analyze}[args.command](args)
     except ScenarioError as exc:
         print(f"dsclab {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -15,13 +15,15 @@ Output directory layout::
     DIR/checks.txt, checks.json         ``dsclab check``: every derivation step with its verdict
     DIR/complexity.txt, .json, .png     Remark 3 measured: DSC vs backstepping, level by level
     DIR/adaptation.txt, .json, .png     Remark 6: sigma-mod, e-mod, projection over 600 s
+    DIR/analysis.txt, .json, filters.png  poles about a straight line; DSC filters vs loop
     DIR/summary.txt                     what was run and what came out
 
 Examples
 --------
 >>> [name for name, _ in PAPER_STEPS]  # doctest: +NORMALIZE_WHITESPACE
 ['simulate', 'compare with the digitized paper curves', 'machine-check the derivation',
- 'measure Remark 3 (complexity)', 'Remark 6 adaptation study (600 s)']
+ 'measure Remark 3 (complexity)', 'Remark 6 adaptation study (600 s)',
+ 'linearize about a straight line']
 """
 
 from __future__ import annotations
@@ -108,6 +110,15 @@ def _step_complexity(ctx: PaperContext) -> None:
     ctx.lines += table.to_text().splitlines()
 
 
+def _step_analyze(ctx: PaperContext) -> None:
+    from .analyze import analyze
+    result = analyze(ctx.scenario, out=ctx.out)
+    for name in ("analysis.txt", "analysis.json", "filters.png"):
+        ctx.files[name] = ctx.out / name
+    ctx.lines.append("")
+    ctx.lines += result.report().splitlines()
+
+
 def _step_adaptation(ctx: PaperContext) -> None:
     from .adaptation_study import adaptation_study
     study = adaptation_study(ctx.scenario, progress=ctx.progress, out=ctx.out)
@@ -123,6 +134,7 @@ PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("machine-check the derivation", _step_check),
     ("measure Remark 3 (complexity)", _step_complexity),
     ("Remark 6 adaptation study (600 s)", _step_adaptation),
+    ("linearize about a straight line", _step_analyze),
 ]
 
 

@@ -114,3 +114,21 @@ def test_backstepping_diagnostics_match_dsc_signals_at_t0():
     b = initial_state(Scenario.paper().with_controller(kind="backstepping"))
     np.testing.assert_allclose(a[10:12], b[10:12], rtol=1e-14, atol=1e-14)   # x̄2(0)
     assert sg.xbar21 in {d.symbol for d in backstepping_chain(level=1)}
+
+
+def test_backstepping_is_finite_and_continuous_where_S13_vanishes():
+    """sinc's derivatives are 0/0 at 0 in closed form; the generated controller stays finite."""
+    s = Scenario.paper()
+    f = backstepping_function()
+    g, p = s.gains.vector(), s.physical.vector()
+
+    def u(theta_r):  # robot at the origin heading 0, reference pose (0, 0, theta_r): S13 ∝ theta_r
+        out = f([0, 0, 0], [1, 1], [0.1, 0.1], [0, 0, theta_r, 0.5, 0, 0], [0] * 8, g,
+                [0] * 4, p)
+        return np.r_[np.asarray(out[0]).ravel(), np.asarray(out[1]).ravel()]
+
+    assert np.all(np.isfinite(u(0.0)))
+    # across the switch to the Taylor series of the sinc derivatives (|x| = 1e-2)
+    a, b = u(2e-2 * (1 - 1e-9)), u(2e-2 * (1 + 1e-9))
+    np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(u(1e-7), u(0.0), rtol=1e-6, atol=1e-6)
