@@ -17,13 +17,15 @@ True
 
 from __future__ import annotations
 
+import numpy as np
 import sympy as sp
 
 from .adaptation import eq15_ahat_dot, eq22_ahat3_dot, eq27_ahat4_dot
-from .checking import Finding, Verdict, check, evaluate, fmt, identity, inequality
+from .checking import (Finding, Verdict, check, evaluate, fmt, identity, inequality, is_zero,
+                       sample_point)
 from .control_law import eq26_u
 from .error_surfaces import eq11_error_dynamics, eq13_alpha1, eq13_heading_gain, eq13_S13_dot
-from .regressors import eq19_Phi1, eq20_Phi2
+from .regressors import eq19_Phi1, eq20_Phi2, feasibility, rearranged, sign_part
 from .signals import (S11, S12, S13, S21, S22, S31, S32, Sb13, alpha1, alpha2, xbar31,
                       xbar32, y21, y22, y31, y32)
 from .symbols import (PHYSICAL, R, ahat1, ahat2, ahat3, ahat4, delta1, delta2, gamma1, gamma2,
@@ -140,36 +142,141 @@ def check_eq36(*, printed: tuple[sp.Expr, sp.Expr] | None = None) -> Finding:
                                   "(15), (36, first line) − (36, second line) cancel to 0")
 
 
+def _physical(expr: sp.Expr) -> sp.Expr:
+    return sp.sympify(expr).subs({m11: _m11(), m12: _m12()})
+
+
+def _positive_by_2(expr: sp.Expr) -> bool:
+    """Positive by the symbols' assumptions, or once M's entries are those of (2)."""
+    return bool(expr.is_positive or sp.expand(_physical(expr)).is_positive)
+
+
+def _symmetry_conditions(P: sp.Matrix) -> list[dict]:
+    """Admissible parameter values that make P symmetric (solve P − Pᵀ = 0), each verified."""
+    anti = [sp.numer(sp.together(e)) for e in (P - P.T) if e != 0]
+    anti = [e for e in anti if not is_zero(e)]
+    if not anti:
+        return [{}]
+    syms = sorted(set().union(*[e.free_symbols for e in anti]), key=lambda s: s.name)
+    try:
+        sols = sp.solve(anti, syms, dict=True)
+    except NotImplementedError:  # pragma: no cover
+        return []
+    return [s for s in sols if _admissible(s)
+            and all(is_zero(e.subs(s)) for e in (P - P.T))]
+
+
+def _admissible(sol: dict) -> bool:
+    """A solution that does not contradict the symbols' assumptions or make M singular."""
+    for k, v in sol.items():
+        if (k.is_positive and v.is_positive is False) or (k.is_real and v.is_real is False):
+            return False
+    det_m = sp.expand((m11**2 - m12**2).subs(sol))
+    return not (det_m.is_nonpositive or is_zero(det_m))
+
+
+def _solution_text(sol: dict) -> str:
+    """``{k_t2: k_t1 n_1/n_2}`` → ``'k_t2 = k_t1*n_1/n_2'`` (M's entries also by (2))."""
+    parts = []
+    for k, v in sol.items():
+        text = f"{k} = {fmt(v)}"
+        if k in (m11, m12):
+            poly = sign_part(sp.expand(_physical(k - v)))
+            text += " (impossible by (2))" if poly.is_number else f" (by (2): {fmt(poly)} = 0)"
+        parts.append(text)
+    return " and ".join(parts)
+
+
 @check("eq35", claim="(35): V2 is a positive definite function of (S2, S3, y2, y3, ã3, ã4), so V "
                      "is a Lyapunov function candidate",
-       method="symmetric part of (N K_T)⁻¹M: leading minors, with M's entries symbolic; the sign "
-              "condition is stated, a counterexample in physical parameters searched",
-       expect="holds if", order=35.0)
-def check_eq35(*, P: sp.Matrix | None = None) -> Finding:
+       method="Sylvester's criterion on the symmetric part of (N K_T)⁻¹M, M's entries symbolic: "
+              "leading minors, positive factors dropped (assumptions, (2)); what is left is the "
+              "condition, searched for a parameter set that satisfies it (else refuted) and one "
+              "that violates it", expect="holds if", order=35.0)
+def check_eq35(*, P: sp.Matrix | None = None, trials: int = 200, seed: int = 0) -> Finding:
     """Positive definiteness of the S2 block of V2.
 
     Examples
     --------
-    >>> check_eq35().verdict.value
-    'holds if'
+    >>> f = check_eq35()
+    >>> f.verdict.value, f.condition.split(' (')[0]
+    ('holds if', 'm12**2*(k_t1*n_1 + k_t2*n_2)**2 < 4*k_t1*k_t2*m11**2*n_1*n_2')
     """
     P = _P() if P is None else P
     Ps = (P + P.T) / 2
-    det = sp.factor(Ps.det())
-    num, den = sp.fraction(det)
-    if Ps[0, 0].is_positive and sp.expand(num).is_positive and den.is_positive:
-        return Finding(Verdict.HOLDS, f"the symmetric part has m11/(n1 k_t1) > 0 and det "
-                                      f"{fmt(det)} > 0 manifestly")
-    physical = sp.expand(num.subs({m11: _m11(), m12: _m12()}))
-    f = inequality(physical, what="4 g1² g2² det(sym P)", atol=0.0)
+    n = Ps.shape[0]
+    minors = [sp.factor(sp.cancel(Ps[:k, :k].det())) for k in range(1, n + 1)]
+    signs = [sign_part(mn) for mn in minors]
+    shown = "; ".join(f"minor {k + 1} = {fmt(mn)}" for k, mn in enumerate(minors))
+    others = ("S3ᵀL_aS3, y2ᵀy2, y3ᵀy3 and the ã² terms are sums of squares with positive "
+              "weights; ")
+    if all(s.is_positive for s in signs):
+        return Finding(Verdict.HOLDS, others + f"the symmetric part of the S2 block has leading "
+                                               f"minors {shown}, all manifestly > 0 (Sylvester)")
+    ones = {p: 1.0 for p in PHYSICAL}
+    ones.update({s: 1.0 for s in sorted(_physical(Ps).free_symbols - set(ones), key=str)})
+
+    def at(point):         # float sym P at a parameter point, its least eigenpair
+        full = {**ones, **point}
+        A = np.array([[evaluate(_physical(e), full) for e in row] for row in Ps.tolist()])
+        w, V = np.linalg.eigh(A)
+        return w[0], V[:, 0]
+
+    for k, s in enumerate(signs):
+        if s.is_nonpositive:       # this minor is ≤ 0 for every admissible parameter set
+            lam, vec = at({})
+            return Finding(
+                Verdict.REFUTED,
+                others + f"but the symmetric part of the S2 block has {shown}; minor {k + 1} has "
+                f"the sign of {fmt(s)}, so it is {'<' if s.is_negative else '≤'} 0 for every "
+                f"admissible parameter set and "
+                f"the S2 block is never positive definite. At the counterexample (every "
+                f"parameter 1) its least eigenvalue is {lam:.6g}, with S2 = ({vec[0]:.6g}, "
+                f"{vec[1]:.6g}) giving S2ᵀ(N K_T)⁻¹M S2 = {lam:.6g} < 0",
+                counterexample={p.name: 1.0 for p in PHYSICAL})
+    open_ = [(k, s, _physical(s)) for k, s in enumerate(signs) if not _positive_by_2(s)]
+    if not open_:
+        return Finding(Verdict.HOLDS, others + f"the symmetric part of the S2 block has {shown}; "
+                                               "all > 0 once M's entries are those of (2)")
+    # a parameter set where every remaining minor is > 0, else refuted
+    feasible, good, first_bad = feasibility([ps for _, _, ps in open_], trials=trials,
+                                            seed=seed, strict=True)
+    condition = " and ".join(rearranged(s, ">") for _, s, _ in open_)
+    if good is None:
+        lam, vec = at(first_bad)
+        return Finding(
+            Verdict.REFUTED,
+            others + f"but the symmetric part of the S2 block has {shown}; positive "
+            f"definiteness needs {condition}, which none of {trials} seeded parameter sets "
+            f"(seed {seed}) satisfies, nor a local maximisation from the best 8 (numeric: no "
+            f"symbolic proof that it is unsatisfiable). At the counterexample the least "
+            f"eigenvalue is {lam:.6g} (S2 = ({vec[0]:.6g}, {vec[1]:.6g}))",
+            counterexample={p.name: v for p, v in {**ones, **first_bad}.items()})
+    k0, s0, ps0 = open_[0]
+    f = inequality(ps0, what=f"sign factor of minor {k0 + 1} of sym P", atol=0.0)
+    # where P is symmetric (the case the paper's algebra assumes), is the condition automatic?
+    symmetric = _symmetry_conditions(P)
+    automatic = []
+    for sol in symmetric:
+        if sol and all(_positive_by_2(sign_part(s.subs(sol))) for _, s, _ in open_):
+            automatic.append(_solution_text(sol))
+    if f.counterexample:
+        lam, _ = at({s: f.counterexample[s.name] for s in ps0.free_symbols})
+        note = (f"; it fails at the counterexample: {f.evidence}, where sym P has the "
+                f"eigenvalue {lam:.6g}")
+    else:
+        note = "; no parameter set violating it was found: " + f.evidence
+    where = ("is symmetric" if {} in symmetric else
+             "is symmetric only where " + " or ".join(_solution_text(s) for s in symmetric)
+             if symmetric else "is never symmetric")
     return Finding(
         Verdict.HOLDS_IF,
-        f"S3ᵀL_aS3, y2ᵀy2, y3ᵀy3, ã² terms are sums of squares; the S2 block (N K_T)⁻¹M is not "
-        f"symmetric unless n1 k_t1 = n2 k_t2 (or m12 = 0), and its symmetric part has det ∝ "
-        f"{fmt(num)}, which " + ("can be negative: " + f.evidence if f.counterexample
-                                 else "was not found negative: " + f.evidence),
-        condition="m12² (n1 k_t1 + n2 k_t2)² < 4 n1 k_t1 n2 k_t2 m11² (always true for identical "
-                  "motors n1 k_t1 = n2 k_t2, since |m12| < m11)",
+        others + f"the S2 block (N K_T)⁻¹M {where}; its symmetric part has {shown}; positive "
+        f"factors dropped, Sylvester needs {condition}; {feasible} of {trials} seeded parameter "
+        "sets satisfy it" + ("" if feasible else " (a local maximisation found one)") + note,
+        condition=condition
+        + (f" (always true where P is symmetric — {' or '.join(automatic)} — the minors are "
+           "then positive by (2))" if automatic else ""),
         counterexample=f.counterexample)
 
 
@@ -186,7 +293,9 @@ def _m12():
 @check("eq37", claim="(37), first line: V̇2 along (18), (25), (30), (31) is S2ᵀ(x3 + Φ1W1) + "
                      "S3ᵀ(u + Φ2W2) − y2ᵀ(y2/τ2 − Ξ1) − y3ᵀ(y3/τ3 − Ξ2) − ã3â̇3/γ3 − ã4â̇4/γ4",
        method="chain rule on (35) with Ṡ2 = M⁻¹NK_T F1, L_a Ṡ3 = F2 (checks eq19, eq25), M's "
-              "entries symbolic; factor the remainder and name the parameter factors",
+              "entries symbolic; solve the remainder's coefficients (as a polynomial in the "
+              "signals) for the parameters, keep the admissible solutions under which the "
+              "remainder cancels to 0 (refuted when there is none)",
        expect="holds if", order=37.0)
 def check_eq37(*, P: sp.Matrix | None = None) -> Finding:
     """The derivative of V2 behind the first line of (37).
@@ -218,25 +327,77 @@ def check_eq37(*, P: sp.Matrix | None = None) -> Finding:
     rest = sp.factor(sp.cancel(V2dot - printed))
     if rest == 0:
         return Finding(Verdict.HOLDS, "V̇2 − (37, first line) cancels to 0")
-    params = [f for f in sp.Mul.make_args(sp.fraction(rest)[0])
-              if f.free_symbols and f.free_symbols <= set(PHYSICAL) | {m11, m12}
-              and not f.is_positive]
-    # a counterexample in plain numbers: all parameters 1 except n2 = 2 (so m12 = −3/4 ≠ 0)
-    pt = {p: 1.0 for p in PHYSICAL}
-    pt[n2] = 2.0
-    vals = {S21: 1.0, S22: 0.5, F1[0]: 0.3, F1[1]: -1.0}
-    num_rest = evaluate(rest.subs({m11: _m11(), m12: _m12()}).subs(
-        {s: 0 for s in (S31, S32, y21, y22, y31, y32)}), {**pt, **vals})
-    cex = {**{p.name: v for p, v in pt.items()}, **{s.name: v for s, v in vals.items()}}
+    # V̇2 − (37) vanishes identically iff every coefficient of its numerator, as a polynomial
+    # in the signals, vanishes: solve those equations for the parameters, verify each solution
+    signals = [*_S2, *_S3, *_y2, *_y3, *F1, *F2, *Xi1, *Xi2, ad3, ad4, ahat3, ahat4]
+    num, den = sp.fraction(sp.cancel(rest))
+    present = [s for s in signals if num.has(s)]
+    coeffs = sp.Poly(num, *present).coeffs() if present else [num]
+    params = sorted(set().union(*[c.free_symbols for c in coeffs]), key=lambda s: s.name)
+    try:
+        sols = sp.solve(coeffs, params, dict=True) if params else []
+    except NotImplementedError:  # pragma: no cover
+        sols = None
+    verified, rejected = [], []
+    for sol in sols or []:
+        ok = (_admissible(sol) and not is_zero(den.subs(sol))
+              and is_zero(sp.cancel(rest.subs(sol))))
+        (verified if ok else rejected).append(sol)
+    # a point where the remainder is not 0 (so, if any, every verified condition fails there)
+    others = sorted(rest.free_symbols - set(signals) - set(PHYSICAL) - {m11, m12},
+                    key=lambda s: s.name)
+    base = {**{p: 1.0 for p in PHYSICAL}, **{s: 1.0 for s in others}}
+    rng = np.random.default_rng(0)
+    candidates = [base, {**base, n2: 2.0}] + [{**base, **sample_point(PHYSICAL, rng)}
+                                              for _ in range(20)]
+    pt, num_rest = None, 0.0
+    fixed = {S21: 1.0, S22: 0.5, F1[0]: 0.3, F1[1]: -1.0}
+    for vals in (fixed, {**fixed, **sample_point([s for s in signals if s not in fixed], rng)}):
+        flat = _physical(rest).subs({s: 0 for s in signals if s not in vals})
+        for cand in candidates:
+            num_rest = evaluate(flat, {**cand, **vals})
+            if np.isfinite(num_rest) and abs(num_rest) > 1e-9:
+                pt = cand
+                break
+        if pt is not None:
+            break
+    cex = None if pt is None else {**{p.name: v for p, v in pt.items()},
+                                   **{s.name: v for s, v in vals.items()}}
+    at_cex = (f"At the counterexample ({'S3 = y = 0' if vals is fixed else 'other signals 0'}) "
+              f"the remainder is {num_rest:.6g}"
+              if pt is not None else "No sampled point gave a non-zero remainder")
+    shown = f"V̇2 − (37, first line) = {fmt(rest)}"
+    if not verified:
+        if sols is None:
+            why = "the solver gave no answer"
+        elif not params:
+            why = f"its {len(coeffs)} coefficients (as a polynomial in the signals) are numbers"
+        else:
+            why = (f"solving its {len(coeffs)} coefficient equations (the numerator as a "
+                   f"polynomial in the signals) for {', '.join(p.name for p in params)} gives "
+                   + (" or ".join("{" + _solution_text(s) + "}" for s in rejected)
+                      + ", where M is singular or the remainder does not cancel" if rejected
+                      else "no solution"))
+        return Finding(
+            Verdict.REFUTED,
+            f"{shown}; it is not identically 0 and no admissible parameter values make it so: "
+            f"{why}. {at_cex}", counterexample=cex)
+    alternatives = [_solution_text(s) for s in verified]
+    poly = [sign_part(sp.numer(sp.together(k - v))) for s in verified for k, v in s.items()
+            if len(s) == 1]
     return Finding(
         Verdict.HOLDS_IF,
-        f"V̇2 − (37, first line) = {fmt(rest)}; the S2ᵀ(M⁻¹NK_T)⁻¹S2 term differentiates to "
-        "S2ᵀ sym(P) Ṡ2, which is S2ᵀ(x3 + Φ1W1) only when P = (N K_T)⁻¹M is symmetric. At the "
-        f"counterexample (S3 = y = 0) the remainder is {num_rest:.6g}. Also: with W1 as printed "
-        "(entries d_mi/(n_i k_ti)) the first line is only an upper bound when S2ᵢ(τ_di + d_mi) "
-        "≥ 0 — read W1 as W1(t) (eq19) and it is exact",
-        condition="m12 (n1 k_t1 − n2 k_t2) = 0: identical gear·torque products n1 k_t1 = n2 k_t2 (true in "
-        "Section IV) or m12 = 0; factors found: " + ", ".join(fmt(f) for f in params),
+        f"{shown}; the S2ᵀ(M⁻¹NK_T)⁻¹S2 term differentiates to S2ᵀ sym(P) Ṡ2, which is S2ᵀ(x3 + "
+        f"Φ1W1) only when sym(P) M⁻¹ N K_T = I. Solving the {len(coeffs)} coefficient equations of "
+        f"the remainder (a polynomial in the signals) for {', '.join(p.name for p in params)} "
+        f"gives {len(verified)} admissible solution(s), each verified: the remainder cancels to "
+        f"0 under it" + (f" ({len(rejected)} rejected: M singular or no cancellation)"
+                         if rejected else "") + f". {at_cex}. Also: with W1 as printed (entries "
+        "d_mi/(n_i k_ti)) the first line is only an upper bound when S2ᵢ(τ_di + d_mi) ≥ 0 — read "
+        "W1 as W1(t) (eq19) and it is exact",
+        condition=" or ".join(alternatives)
+        + (f" (i.e. {fmt(sp.Mul(*poly))} = 0)" if len(poly) == len(verified) and len(poly) > 1
+           else ""),
         counterexample=cex)
 
 

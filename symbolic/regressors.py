@@ -14,7 +14,8 @@ import sympy as sp
 import numpy as np
 
 from .actuator import L_a, eq8_actuator
-from .checking import Finding, Verdict, check, fmt, inequality, is_zero, matrix_identity
+from .checking import (Finding, Verdict, check, evaluate, fmt, inequality, is_zero,
+                       matrix_identity, sample_point)
 from .dynamics import eq2_M, eq2_m11, eq2_m12, eq7_dynamics
 from .signals import x2fdot1, x2fdot2, x3fdot1, x3fdot2
 from .symbols import (PHYSICAL, m11, m12, X2, X3, XC, R, d, d11, d22, d_m1, d_m2, k_e1, k_e2,
@@ -109,12 +110,152 @@ def W1_of_disturbance(**inertia) -> sp.Matrix:
     return sp.Matrix(list(W[:8]) + [-tau_d1 / (n1 * k_t1), -tau_d2 / (n2 * k_t2)])
 
 
-def _strip_positive(expr: sp.Expr) -> sp.Expr:
-    """Drop the manifestly positive factors of a product (to state a sign condition)."""
-    expr = sp.factor(expr)
-    factors = sp.Mul.make_args(expr)
-    keep = [f for f in factors if not f.is_positive]
-    return sp.Mul(*keep)
+def _physical_M(expr: sp.Expr) -> sp.Expr:
+    """M's entry symbols m11, m12 replaced by their formulas of (2)."""
+    return sp.sympify(expr).subs({m11: eq2_m11(), m12: eq2_m12()})
+
+
+def _positive_factor(f: sp.Expr) -> bool:
+    """Whether ``f`` is positive by the symbols' assumptions or, for M's entries, by (2)."""
+    if f.is_positive:
+        return True
+    if f.free_symbols & {m11, m12}:
+        return bool(sp.expand(_physical_M(f)).is_positive)
+    return False
+
+
+def sign_part(expr: sp.Expr) -> sp.Expr:
+    """A factor of ``expr`` with the same sign: positive factors dropped, coefficient ±1.
+
+    Factors of the numerator and the denominator that are positive by the
+    symbols' assumptions (or, for m11 ± m12 and the like, by the formulas of (2))
+    are dropped; what is left has the sign of ``expr`` wherever ``expr`` is defined.
+
+    Examples
+    --------
+    >>> sign_part(-2 * d_m2 * m12 / ((m11 - m12) * (m11 + m12)))
+    -m12
+    >>> sign_part(-2 * d_m2 * m11 / ((m11 - m12) * (m11 + m12)))
+    -1
+    """
+    expr = sp.factor(sp.cancel(sp.sympify(expr)))
+    if expr == 0:
+        return sp.Integer(0)
+    sign, keep = 1, []
+    for part in sp.fraction(expr):
+        coeff, rest = part.as_coeff_Mul()
+        if coeff < 0:
+            sign = -sign
+        for f in sp.Mul.make_args(rest):
+            content, f = f.as_content_primitive()   # 2 a − 2 b → 2 (a − b)
+            if content < 0:
+                sign, f = -sign, -f
+            if not _positive_factor(f):
+                keep.append(f)
+    return sign * sp.Mul(*keep)
+
+
+def rearranged(expr: sp.Expr, rel: str) -> str:
+    """``expr rel 0`` written with the negative terms moved to the left: ``neg rel' pos``.
+
+    ``rel`` is ``'≥'`` or ``'>'``; the text reads ``Σ|negative terms| ≤ (<) Σ positive terms``.
+
+    Examples
+    --------
+    >>> from dsclab.symbolic.symbols import I_c
+    >>> rearranged(I_c + d**2 * m_c - R**2 * m_c, '≥')
+    'R**2*m_c ≤ I_c + d**2*m_c'
+    """
+    terms = sp.Add.make_args(sp.expand(expr))
+    neg = sp.factor(-sp.Add(*[t for t in terms if t.as_coeff_Mul()[0] < 0]))
+    pos = sp.factor(sp.Add(*[t for t in terms if t.as_coeff_Mul()[0] > 0]))
+    return f"{fmt(neg)} {'≤' if rel == '≥' else '<'} {fmt(pos)}"
+
+
+def _implies(premise: sp.Expr, claim: sp.Expr) -> bool:
+    """Whether ``premise ≥ 0`` implies ``claim ≥ 0`` (given the symbols' assumptions).
+
+    Proved by solving ``premise = t`` (t ≥ 0) for a symbol it is linear in, with a
+    coefficient of fixed sign, and finding ``claim`` manifestly ≥ 0 after substitution.
+    """
+    t = sp.Dummy("t", nonnegative=True)
+    for s in sorted(premise.free_symbols, key=lambda s: s.name):
+        poly = sp.Poly(sp.expand(premise), s)
+        if poly.degree() != 1 or not sign_part(poly.coeffs()[0]).is_number:
+            continue
+        (value,) = sp.solve(sp.Eq(premise, t), s)
+        if sign_part(claim.subs(s, value)).is_nonnegative:
+            return True
+    return False
+
+
+def _solved_for(cond: sp.Expr) -> str | None:
+    """``cond ≥ 0`` solved for a symbol it is linear in (coefficient of fixed sign), as text."""
+    for s in sorted(cond.free_symbols, key=lambda s: s.name):
+        poly = sp.Poly(sp.expand(cond), s)
+        if poly.degree() != 1:
+            continue
+        a = poly.coeffs()[0]
+        sa = sign_part(a)
+        if not sa.is_number:
+            continue
+        bound = sp.factor(-(sp.expand(cond) - a * s) / a)
+        return f"{s} {'≥' if sa > 0 else '≤'} {fmt(bound)}"
+    return None
+
+
+def feasibility(conditions: list[sp.Expr], *, trials: int = 200, seed: int = 0,
+                strict: bool = False) -> tuple[int, dict | None, dict | None]:
+    """Search for a point where every condition is ≥ 0 (> 0 when ``strict``).
+
+    Seeded random points (positive symbols in [0.2, 3]), then, if none qualifies, bounded
+    local maximisation of the smallest condition from the best 8 points.
+
+    Returns
+    -------
+    n_ok, good, bad
+        How many of the random points satisfy all conditions, a point that does (or None),
+        and the first random point that does not (or None).
+
+    Examples
+    --------
+    >>> n_ok, good, bad = feasibility([-m12, m12 + 1])
+    >>> good is not None and -1 <= good[m12] <= 0
+    True
+    """
+    syms = sorted(set().union(*[c.free_symbols for c in conditions]), key=lambda s: s.name)
+    if not syms:
+        ok = all((float(c) > 0) if strict else (float(c) >= 0) for c in conditions)
+        return int(ok), ({} if ok else None), (None if ok else {})
+    f = sp.lambdify(syms, conditions, modules="numpy")
+    rng = np.random.default_rng(seed)
+
+    def worst(x):
+        with np.errstate(all="ignore"):
+            v = min(float(c) for c in f(*x))
+        return v if np.isfinite(v) else -np.inf
+
+    n_ok, good, bad, scored = 0, None, None, []
+    for _ in range(trials):
+        pt = sample_point(syms, rng)
+        x = [pt[s] for s in syms]
+        w = worst(x)
+        scored.append((w, x))
+        if w > 0 or (w >= 0 and not strict):
+            n_ok += 1
+            good = good or pt
+        elif bad is None:
+            bad = pt
+    if good is None:
+        from scipy.optimize import minimize
+        bounds = [(0.05, 3.0) if s.is_positive else (-3.0, 3.0) for s in syms]
+        for w, x in sorted(scored, key=lambda t: -t[0])[:8]:
+            res = minimize(lambda y: -worst(y), x, method="L-BFGS-B", bounds=bounds,
+                           options={"maxiter": 300})
+            if -res.fun > 0 or (-res.fun >= 0 and not strict):
+                good = {s: float(v) for s, v in zip(syms, res.x)}
+                break
+    return n_ok, good, bad
 
 
 @check("eq19", claim="(18)–(19): (N K_T)⁻¹ M Ṡ2 = Φ1 W1 + x3 exactly, with Φ1, W1 as printed "
@@ -156,13 +297,16 @@ def check_eq19(*, Phi1: sp.Matrix | None = None, W1: sp.Matrix | None = None) ->
 @check("eq18", claim="(18): Ṡ2 ≤ M⁻¹ N K_T (Φ1 W1 + x3) componentwise, for every disturbance "
                      "with |τ_di| ≤ d_mi (Assumption 1)",
        method="the slack is linear in τ_d: evaluate it at the four vertices τ_di = ±d_mi, strip "
-              "manifestly positive factors, and name the sign condition left",
+              "factors positive by assumption or by (2), drop sign conditions implied by the "
+              "others, and name what is left (refuted when it fails for every sampled parameter "
+              "set)",
        expect="holds if", order=18.0)
-def check_eq18(*, W1: sp.Matrix | None = None) -> Finding:
+def check_eq18(*, W1: sp.Matrix | None = None, trials: int = 200, seed: int = 0) -> Finding:
     """The componentwise reading of the inequality (18).
 
     M's entries are kept as symbols m11 > 0, m12 during the algebra; the sign
-    condition found is then stated in the physical parameters.
+    conditions found are then stated in the physical parameters and searched
+    (``trials`` seeded parameter sets) for a set that satisfies them all.
 
     Examples
     --------
@@ -174,40 +318,98 @@ def check_eq18(*, W1: sp.Matrix | None = None) -> Finding:
     M = eq2_M(m11=m11, m12=m12)
     slack = (M.inv() * _gains_matrix() * (eq19_Phi1() * W1 + sp.Matrix([x31, x32]))
              - _S2_dot()).applyfunc(sp.cancel)
-    conditions = []
-    for s1 in (-1, 1):
+    state = set(X2 + X3 + (x2fdot1, x2fdot2))
+    ones = {p.name: 1.0 for p in PHYSICAL}
+    found: dict[sp.Expr, tuple[dict, int, sp.Expr]] = {}    # sign condition → (vertex, entry, slack)
+    for s1 in (1, -1):
         for s2 in (-1, 1):
-            at = slack.subs({tau_d1: s1 * d_m1, tau_d2: s2 * d_m2}).applyfunc(sp.factor)
-            for e in at:
-                if e.free_symbols & set(X2 + X3 + (x2fdot1, x2fdot2)):
-                    return inequality(e.subs({m11: eq2_m11(), m12: eq2_m12()}),
-                                      what="slack of (18)")
-                num = _strip_positive(sp.fraction(sp.factor(e))[0])   # det M > 0: property-M
-                if not (num.is_number or num.is_nonnegative):
-                    conditions.append(num)
-    if not conditions:
-        return Finding(Verdict.HOLDS, "the slack M⁻¹(d_m + τ_d) is ≥ 0 at every vertex")
-    conditions = list(dict.fromkeys(conditions))
-    basic = [c for c in conditions if c.free_symbols <= {m12, m11}]
-    physical = [_strip_positive(sp.expand(c.subs({m11: eq2_m11(), m12: eq2_m12()})))
-                for c in (basic or conditions)]
-    f = inequality(physical[0], what="sign factor")
-    cex = None
-    if f.counterexample:   # complete it: every parameter, and the vertex τ_d = (d_m1, −d_m2)
-        cex = {p.name: f.counterexample.get(p.name, 1.0) for p in PHYSICAL}
-        cex.update(tau_d1=cex["d_m1"], tau_d2=-cex["d_m2"])
+            vertex = {tau_d1: s1 * d_m1, tau_d2: s2 * d_m2}
+            for i, e in enumerate(slack.subs(vertex).applyfunc(sp.factor)):
+                if e.free_symbols & state:
+                    return inequality(_physical_M(e), what="slack of (18)")
+                c = sign_part(e)
+                if c.is_nonnegative:
+                    continue
+                if c.is_negative:          # negative for every admissible parameter value
+                    extra = sorted(_physical_M(e).free_symbols - set(PHYSICAL), key=str)
+                    point = {s: 1.0 for s in (*PHYSICAL, *extra)}
+                    tau = {"tau_d1": float(s1), "tau_d2": float(s2)}      # d_m = 1
+                    value = evaluate(_physical_M(e), point)
+                    return Finding(
+                        Verdict.REFUTED,
+                        f"at the vertex τ_d = ({fmt(vertex[tau_d1])}, {fmt(vertex[tau_d2])}) "
+                        f"entry {i + 1} of the slack M⁻¹N K_T(Φ1W1 + x3) − Ṡ2 is {fmt(e)}, "
+                        f"whose sign is that of {fmt(c)}: negative for every admissible "
+                        f"parameter set (det M > 0 by (2)); at the counterexample (every "
+                        f"parameter 1, any state) it is {value:.6g}",
+                        counterexample={**{s.name: v for s, v in point.items()}, **tau})
+                found.setdefault(c, (vertex, i, e))
+    if not found:
+        return Finding(Verdict.HOLDS, "the slack is ≥ 0 at every vertex τ_di = ±d_mi, hence "
+                                      "(linear in τ_d) for every admissible disturbance")
+    conditions = list(found)
+    dropped: list[sp.Expr] = []
+    for c in conditions:                  # drop what the remaining conditions imply
+        if any(_implies(o, c) for o in conditions if o is not c and o not in dropped):
+            dropped.append(c)
+    kept = [c for c in conditions if c not in dropped]
+    physical = [sign_part(sp.expand(_physical_M(c))) for c in kept]
+    # a parameter set that satisfies every kept condition, or a refutation
+    feasible, good, first_bad = feasibility(physical, trials=trials, seed=seed)
+
+    def _cex(pt, k):
+        vertex, i, e = found[kept[k]]
+        cex = {**ones, **{s.name: float(v) for s, v in pt.items()}}
+        cex.update(tau_d1=float(vertex[tau_d1].subs(d_m1, cex["d_m1"])),
+                   tau_d2=float(vertex[tau_d2].subs(d_m2, cex["d_m2"])))
+        point = {p: cex[p.name] for p in PHYSICAL}
+        return cex, vertex, i, e, evaluate(_physical_M(e), point)
+    if good is None:
+        syms = sorted(set().union(*[c.free_symbols for c in physical]), key=lambda s: s.name)
+        k = next(k for k, c in enumerate(physical)
+                 if evaluate(c, {s: first_bad[s] for s in syms}) < 0)
+        cex, vertex, i, e, value = _cex(first_bad, k)
+        return Finding(
+            Verdict.REFUTED,
+            "the vertex slacks need " + " and ".join(f"{fmt(c)} ≥ 0" for c in physical)
+            + f", which none of {trials} seeded parameter sets (seed {seed}) satisfies, nor a "
+            "local maximisation of the smallest from the best 8 (numeric: no symbolic proof "
+            f"that it is unsatisfiable); at the counterexample entry {i + 1} of the slack at "
+            f"τ_d = ({fmt(vertex[tau_d1])}, {fmt(vertex[tau_d2])}) is {value:.6g} < 0 (any "
+            "state)", counterexample=cex)
+    cex, where = None, "; no parameter set violating it was found"
+    for k, pc in enumerate(physical):      # a parameter set that violates the condition
+        f = inequality(pc, what="sign factor")
+        if f.counterexample:
+            pt = {s: f.counterexample[s.name] for s in pc.free_symbols}
+            cex, vertex, i, e, value = _cex(pt, k)
+            where = (f"; the counterexample violates {fmt(pc)} ≥ 0: entry {i + 1} of the "
+                     f"slack at τ_d = ({fmt(vertex[tau_d1])}, {fmt(vertex[tau_d2])}) is "
+                     f"{value:.6g} < 0 there")
+            break
+    # the slack's structure, for the evidence: M⁻¹ v with v free of M's entries?
+    v = (M * slack).applyfunc(sp.cancel)
+    form = (f"M⁻¹ ({', '.join(fmt(x) for x in v)})" if not any(x.free_symbols & {m11, m12}
+                                                            for x in v) else fmt(list(slack)))
+    readings = []
+    for c, pc in zip(kept, physical):
+        solved = _solved_for(c)
+        readings.append((f"{solved}: " if solved and c != pc else "") + rearranged(pc, "≥"))
+    minv = {sign_part(x) for x in M.inv()} - {sp.Integer(1)}
+    no_negative = " — M⁻¹ has no negative entry" if set(kept) == minv else ""
     return Finding(
         Verdict.HOLDS_IF,
-        "the slack is M⁻¹ (d_m + τ_d), an inequality through M⁻¹ = [[m11, −m12], [−m12, m11]]/det "
-        "M, which mixes the wheels; at the vertices τ_di = ±d_mi its entries are positive "
-        "multiples of " + ", ".join(f"{fmt(c)}" for c in conditions) + ", all ≥ 0 when "
-        + " and ".join(f"{fmt(c)} ≥ 0" for c in (basic or conditions)) + " (m11 > 0); the "
-        "counterexample violates it at τ_d = (d_m1, −d_m2). The proof does not "
-        "need this reading: it uses the exact identity with W1(t) (eq19) and ‖W1(t)‖² ≤ a3 "
-        "(eq19-bound)",
+        f"the slack M⁻¹N K_T(Φ1W1 + x3) − Ṡ2 is {form}, state-independent; at the vertices "
+        "τ_di = ±d_mi its entries have the signs of " + ", ".join(fmt(c) for c in conditions)
+        + " (positive factors dropped, det M > 0 by (2))"
+        + (f"; {' and '.join(f'{fmt(c)} ≥ 0' for c in dropped)} follow from "
+           + " and ".join(f"{fmt(c)} ≥ 0" for c in kept) if dropped else "")
+        + f"; {feasible} of {trials} seeded parameter sets satisfy the condition"
+        + ("" if feasible else " (a local maximisation found one)") + where
+        + ". The proof does not need this reading: it uses the exact identity with W1(t) "
+          "(eq19) and ‖W1(t)‖² ≤ a3 (eq19-bound)",
         condition=" and ".join(f"{fmt(c)} ≥ 0" for c in physical)
-        + (" (i.e. m12 ≤ 0, m_c R² ≤ m_c d² + I_c + 2 I_m: M⁻¹ has no negative entry)"
-           if basic else ""),
+        + " (i.e. " + "; ".join(readings) + no_negative + ")",
         counterexample=cex)
 
 

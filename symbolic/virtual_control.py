@@ -170,33 +170,79 @@ def _h2_zero_set(gain: sp.Expr) -> list[sp.Expr]:
     return [z for z in sp.solve(sp.together(gain).as_numer_denom()[0], S11) if z.is_real is not False]
 
 
+def _positive(expr: sp.Expr) -> bool:
+    """Whether ``expr`` is manifestly positive once factored (assumptions of its symbols)."""
+    return bool(sp.factor(sp.cancel(expr)).is_positive)
+
+
 @check("eq14-h2", claim="h2 of (14) is well defined: its denominator 1 + k1 v_r S11/(1 + (k1 S12 "
                         "v_r)²) does not vanish",
-       method="solve the denominator for S11; the region where it stays positive is the "
-              "condition", expect="holds if", order=14.2)
+       method="solve the denominator for S11; its sign on each side of the zero is proved by "
+              "substituting S11 = zero ± t (t > 0), and the side that holds S11 = 0 is the "
+              "condition; candidate sufficient conditions are kept only when proved the same "
+              "way", expect="holds if",
+       order=14.2)
 def check_eq14_h2(*, gain: sp.Expr | None = None) -> Finding:
     """Where the denominator of h2 vanishes.
 
     Examples
     --------
     >>> f = check_eq14_h2()
-    >>> f.verdict.value, f.counterexample['v_r']
-    ('holds if', 1.0)
+    >>> f.verdict.value, f.counterexample['v_r'], f.condition.split(' along')[0]
+    ('holds if', 1.0, 'S11 > -S12**2*k1*v_r - 1/(k1*v_r)')
     """
     gain = eq13_heading_gain() if gain is None else gain
     zeros = _h2_zero_set(gain)
     if not zeros:
-        return Finding(Verdict.HOLDS, f"{fmt(gain)} has no real zero in S11 (it is 1 at S11 = 0)")
+        return Finding(Verdict.HOLDS, f"{fmt(gain)} has no real zero in S11 (it is "
+                                      f"{fmt(sp.simplify(gain.subs(S11, 0)))} at S11 = 0)")
+    others = sorted(gain.free_symbols - {S11}, key=lambda s: s.name)
+    pt = {s: (0.0 if s == S12 else 1.0) for s in others}
     z = sp.simplify(zeros[0])
-    pt = {k1: 1.0, v_r: 1.0, S12: 0.0}
-    s11 = float(z.subs(pt))
+    try:                                   # the zero at a plain point: the denominator is 0
+        cex = {**{s.name: v for s, v in pt.items()}, "S11": float(z.subs(pt))}
+    except TypeError:                      # not real there
+        cex = None
+    at0 = sp.simplify(gain.subs(S11, 0))
+    t = sp.Dummy("t", positive=True)
+    u = sp.Dummy("u", positive=True)
+
+    def sign_on(e):                      # +1 / −1 when manifest, else 0
+        return 1 if _positive(e) else (-1 if _positive(-e) else 0)
+    above = sign_on(gain.subs(S11, z + t)) if len(zeros) == 1 else 0
+    below = sign_on(gain.subs(S11, z - t)) if len(zeros) == 1 else 0
+    word = {1: "positive", -1: "negative"}
+    if above and above == below:
+        sgn, region = above, f"S11 != {fmt(z)}"
+        side = f"{word[sgn]} on both sides of it"
+    elif above and below:
+        # the side that holds S11 = 0 when the zero's sign is manifest, else the positive one
+        up = True if z.is_negative else False if z.is_positive else above > 0
+        sgn = above if up else below
+        region = f"S11 {'>' if up else '<'} {fmt(z)}"
+        side = (f"{word[sgn]} for {'larger' if up else 'smaller'} S11, {word[-sgn]} for "
+                f"{'smaller' if up else 'larger'} S11 (proved at S11 = zero ± t, t > 0)")
+    else:
+        sgn, region = 1, f"{fmt(gain)} > 0"
+        side = "of no proved sign on either side of it"
+    # sufficient conditions, each proved to keep that sign for every other variable:
+    # |S11| < |zero at S12 = 0| (S11 = b (u − 1)/(u + 1), u > 0, covers (−b, b)), S11 ≥ 0, S11 ≤ 0
+    sufficient = []
+    b = sp.simplify(sp.Abs(z.subs(S12, 0))) if len(zeros) == 1 else None
+    if b is not None and b.is_positive and _positive(sgn * gain.subs(S11, b * (u - 1) / (u + 1))):
+        sufficient.append(f"|S11| < {fmt(b)}")
+    for text, s11 in (("S11 ≥ 0", t), ("S11 ≤ 0", -t)):
+        if _positive(sgn * gain.subs(S11, s11)) and _positive(sgn * gain.subs(S11, 0)):
+            sufficient.append(text)
     return Finding(
         Verdict.HOLDS_IF,
-        f"the denominator vanishes exactly at S11 = {fmt(z)}; it is positive for larger S11 "
-        "and 1 at S11 = 0",
-        condition=f"S11 > {fmt(z)} along the trajectory; sufficient: k1 v_r |S11| < 1 "
-                  "(since 1 + (k1 S12 v_r)² ≥ 1), or S11 ≥ 0",
-        counterexample={"k1": 1.0, "v_r": 1.0, "S12": 0.0, "S11": s11})
+        f"the denominator {fmt(gain)} vanishes exactly at S11 = {fmt(z)}"
+        + (f" (and {len(zeros) - 1} other real zero(s))" if len(zeros) > 1 else "")
+        + f"; it is {side}, and {fmt(at0)} at S11 = 0",
+        condition=f"{region} along the trajectory"
+        + (f"; sufficient (each proved to keep it {word.get(sgn)} for every S12): "
+           + " or ".join(sufficient) if sufficient else ""),
+        counterexample=cex)
 
 
 #: Remark 4's set Ψ(k1, k2, k3), as the quantity that must be < 1.

@@ -39,6 +39,7 @@ examples:
   dsclab simulate --noise off --controller-lib out/c/libdsc.so --out out/c-run
   dsclab complexity --out out/complexity  Remark 3: DSC vs backstepping, measured
   dsclab analyze --out out/analysis       poles and damping about a straight line
+  dsclab report --out out/report          the derivation as a notebook and an HTML page
   dsclab simulate --help                  options of one command
 """
 
@@ -215,6 +216,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="output format")
     cpx.add_argument("--no-timing", action="store_true",
                      help="skip the compiled-C timing (no compiler needed)")
+
+    from .reporting import add_report_parser
+    add_report_parser(sub)
     return parser
 
 
@@ -341,6 +345,11 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    from .reporting import cmd_report
+    return cmd_report(args)
+
+
 def _cmd_complexity(args) -> int:
     import json as _json
 
@@ -366,7 +375,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return {"simulate": _cmd_simulate, "paper": _cmd_paper,
                 "check": _cmd_check, "codegen": _cmd_codegen,
-                "complexity": _cmd_complexity, "analyze": _cmd_analyze}[args.command](args)
+                "complexity": _cmd_complexity, "analyze": _cmd_analyze,
+                "report": _cmd_report}[args.command](args)
     except ScenarioError as exc:
         print(f"dsclab {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -16,6 +16,7 @@ Output directory layout::
     DIR/complexity.txt, .json, .png     Remark 3 measured: DSC vs backstepping, level by level
     DIR/adaptation.txt, .json, .png     Remark 6: sigma-mod, e-mod, projection over 600 s
     DIR/analysis.txt, .json, filters.png  poles about a straight line; DSC filters vs loop
+    DIR/derivation.ipynb, .html         the derivation walked through, derived and checked
     DIR/summary.txt                     what was run and what came out
 
 Examples
@@ -23,7 +24,7 @@ Examples
 >>> [name for name, _ in PAPER_STEPS]  # doctest: +NORMALIZE_WHITESPACE
 ['simulate', 'compare with the digitized paper curves', 'machine-check the derivation',
  'measure Remark 3 (complexity)', 'Remark 6 adaptation study (600 s)',
- 'linearize about a straight line']
+ 'linearize about a straight line', 'derivation report (notebook + HTML)']
 """
 
 from __future__ import annotations
@@ -127,6 +128,11 @@ def _step_adaptation(ctx: PaperContext) -> None:
     ctx.lines += study.report().splitlines()
 
 
+def _step_report(ctx: PaperContext) -> None:
+    from .reporting import paper_report_step
+    paper_report_step(ctx)
+
+
 #: The main job, in order: (name, step).  Each step reads and extends the context.
 PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("simulate", _step_simulate),
@@ -135,6 +141,7 @@ PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("measure Remark 3 (complexity)", _step_complexity),
     ("Remark 6 adaptation study (600 s)", _step_adaptation),
     ("linearize about a straight line", _step_analyze),
+    ("derivation report (notebook + HTML)", _step_report),
 ]
 
 

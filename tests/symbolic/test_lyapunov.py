@@ -6,9 +6,10 @@ Checks covered: ``eq36`` (V̇1, both lines), ``eq38`` ((37) → (38)), ``eq35``
 
 The counterexamples of ``eq35`` (an indefinite symmetric part of
 (N K_T)⁻¹ M) and ``eq37`` (a non-zero remainder S2ᵀ sym(P) Ṡ2 − S2ᵀ F1) are
-recomputed in numpy from the formulas of (2).  Two weaknesses are pinned down
-as strict xfails: ``eq35`` reports 'holds if' even for a negative definite P,
-and ``eq37`` reports 'holds if' with the same fixed condition for *any* P.
+recomputed in numpy from the formulas of (2).  Both checks derive their
+condition from the P they are given: ``eq35`` refutes a negative definite P
+(its counterexample's eigenvalue is recomputed in numpy), and ``eq37`` refutes a
+doubled P, whose remainder does not vanish even for identical motors.
 """
 
 from __future__ import annotations
@@ -135,11 +136,43 @@ def test_eq35_holds_for_a_diagonal_block():
     assert f.verdict == Verdict.HOLDS != REGISTRY["eq35"].expect, f.evidence
 
 
-@pytest.mark.xfail(strict=True, reason="finding: eq35 never refutes; for a negative definite P "
-                   "it still reports 'holds if' with the paper's condition (Ps[0,0] < 0 unused)")
 def test_eq35_refutes_a_negative_definite_block():
-    """P = −(N K_T)⁻¹M is negative definite for every parameter set: V2 is not a candidate."""
-    assert check_eq35(P=-_P()).verdict == Verdict.REFUTED
+    """P = −(N K_T)⁻¹M is negative definite for every parameter set: V2 is not a candidate.
+
+    At the counterexample the symmetric part has the negative eigenvalue the evidence
+    reports (numpy)."""
+    f = check_eq35(P=-_P())
+    assert f.verdict == Verdict.REFUTED != REGISTRY["eq35"].expect, f.evidence
+    c = f.counterexample
+    mm11, mm12 = _inertia(c)
+    P = -np.diag([1 / (c["n_1"] * c["k_t1"]), 1 / (c["n_2"] * c["k_t2"])]) @ np.array(
+        [[mm11, mm12], [mm12, mm11]])
+    lam = np.linalg.eigvalsh((P + P.T) / 2)[0]
+    reported = float(re.search(r"least eigenvalue is (-?\d+(?:\.\d+)?(?:e[+-]?\d+)?)",
+                               f.evidence).group(1))
+    assert lam < 0 and np.isclose(lam, reported, rtol=1e-5)
+
+
+def test_eq35_condition_is_derived_from_the_given_P():
+    """The paper's P: the condition is Sylvester's det > 0 written out, and it is automatic
+    where P is symmetric; the doubled P has the same condition (same signs of the minors)."""
+    f = check_eq35()
+    assert f.condition.startswith("m12**2*(k_t1*n_1 + k_t2*n_2)**2 < 4*k_t1*k_t2*m11**2*n_1*n_2")
+    assert "always true where P is symmetric" in f.condition and "m12 = 0" in f.condition
+    assert check_eq35(P=2 * _P()).condition == f.condition
+    # its symmetric part is symmetric everywhere, so nothing is automatic
+    g = check_eq35(P=(_P() + _P().T) / 2)
+    assert g.verdict == Verdict.HOLDS_IF and "always true" not in g.condition
+
+
+def test_eq35_refutes_a_block_whose_determinant_is_never_positive():
+    """P = [[m12, m11], [m11, m12]]/(n1 k_t1) has det ∝ −(m11² − m12²) < 0 by (2)."""
+    f = check_eq35(P=sp.Matrix([[m12, m11], [m11, m12]]) / (n1 * k_t1))
+    assert f.verdict == Verdict.REFUTED, f.evidence
+    c = f.counterexample
+    mm11, mm12 = _inertia(c)
+    P = np.array([[mm12, mm11], [mm11, mm12]]) / (c["n_1"] * c["k_t1"])
+    assert np.linalg.eigvalsh(P)[0] < 0
 
 
 # --- eq37 --------------------------------------------------------------------------------------
@@ -185,12 +218,35 @@ def test_eq37_doubled_P_leaves_a_remainder_even_under_the_stated_condition():
     assert np.isclose(_eq37_remainder(c, P, S2, F1), S2 @ F1, rtol=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="finding: eq37 returns 'holds if' with the fixed "
-                   "condition 'm12 (n1 k_t1 − n2 k_t2) = 0' for every P (2P, M, 0, N K_T M …); "
-                   "it never checks that the remainder vanishes under that condition")
 def test_eq37_refutes_a_doubled_P():
-    """The doubled P is wrong even for identical motors (test above): the check should refute."""
-    assert check_eq37(P=2 * _P()).verdict == Verdict.REFUTED
+    """The doubled P is wrong even for identical motors (test above): refuted, and the
+    counterexample (identical motors) has the non-zero remainder the evidence reports."""
+    f = check_eq37(P=2 * _P())
+    assert f.verdict == Verdict.REFUTED != REGISTRY["eq37"].expect, f.evidence
+    c = f.counterexample
+    assert c["n_1"] * c["k_t1"] == c["n_2"] * c["k_t2"]
+    mm11, mm12 = _inertia(c)
+    G = np.diag([c["n_1"] * c["k_t1"], c["n_2"] * c["k_t2"]])
+    P = 2 * np.linalg.solve(G, np.array([[mm11, mm12], [mm12, mm11]]))
+    rest = _eq37_remainder(c, P, np.array([c["S21"], c["S22"]]), np.array([c["F11"], c["F12"]]))
+    reported = float(re.search(r"the remainder is (-?\d+(?:\.\d+)?(?:e[+-]?\d+)?)",
+                               f.evidence).group(1))
+    assert abs(rest) > 1e-3 and np.isclose(rest, reported, rtol=1e-5, atol=0)
+
+
+@pytest.mark.parametrize("P, verdict, says", [
+    pytest.param(lambda: _P(), Verdict.HOLDS_IF, ["k_t2 = k_t1*n_1/n_2", "m12 = 0"], id="paper"),
+    pytest.param(lambda: _M, Verdict.HOLDS_IF, ["k_t1 = 1/n_1 and k_t2 = 1/n_2"], id="P-is-M"),
+    pytest.param(lambda: sp.zeros(2), Verdict.REFUTED, [], id="P-zero"),
+    pytest.param(lambda: sp.diag(n1 * k_t1, n2 * k_t2) * _M, Verdict.HOLDS_IF,
+                 ["k_t1 = 1/n_1 and k_t2 = 1/n_2"], id="P-is-NKT-M"),
+])
+def test_eq37_condition_is_derived_for_the_given_P(P, verdict, says):
+    """The condition is what makes *this* P's remainder vanish (verified by substitution)."""
+    f = check_eq37(P=P())
+    assert f.verdict == verdict, f.evidence
+    for text in says:
+        assert text in f.condition
 
 
 # --- eq37-young, eq37-cs ---------------------------------------------------------------------

@@ -12,8 +12,8 @@ mutations that do *not* flip a verdict:
 - ``eq19``: a typo in W1's disturbance entries (9, 10) keeps 'holds if'; only
   the condition on τ_d moves (by design the check solves the remainder for τ_d).
 - ``eq18``: with W1's disturbance entries sign-flipped, (18) is false for every
-  parameter value (shown in numpy below), but the check still says 'holds if'
-  (strict xfail).
+  parameter value (shown in numpy below), and the check refutes it with a
+  counterexample that is re-evaluated in numpy.
 """
 
 from __future__ import annotations
@@ -204,13 +204,42 @@ def test_eq18_with_sign_flipped_disturbance_entries_is_false_for_every_parameter
         assert slack.min() < 0, p
 
 
-@pytest.mark.xfail(strict=True, reason="finding: eq18 says 'holds if m12 ≥ 0 (i.e. m12 ≤ 0 …)' "
-                   "for sign-flipped W1 disturbance entries; the condition keeps only the m11/m12 "
-                   "factors and the parenthesis is fixed text")
-def test_eq18_refutes_sign_flipped_disturbance_entries():
-    """The mutated (18) is false everywhere (test above), so the check should refute it."""
+def test_eq18_refutes_sign_flipped_disturbance_entries(rng):
+    """The mutated (18) is false everywhere (test above), so the check refutes it; at the
+    counterexample's τ_d the mutated slack has a negative entry at every state (numpy)."""
     W1 = _entry(_entry(_W1(), 8, -d_m1 / (n1 * k_t1)), 9, -d_m2 / (n2 * k_t2))
-    assert check_eq18(W1=W1).verdict == Verdict.REFUTED
+    f = check_eq18(W1=W1)
+    assert f.verdict == Verdict.REFUTED != REGISTRY["eq18"].expect, f.evidence
+    c = f.counterexample
+    assert abs(c["tau_d1"]) == c["d_m1"] and abs(c["tau_d2"]) == c["d_m2"]
+    slack = _slack18(c, (c["tau_d1"], c["tau_d2"]), rng, dm_sign=-1.0)
+    assert np.all(slack.min(axis=1) < 0)
+
+
+@pytest.mark.parametrize("W1, verdict", [
+    pytest.param(lambda: _entry(_W1(), 8, d_m1 / (2 * n1 * k_t1)), Verdict.REFUTED,
+                 id="d_m1-halved"),
+    pytest.param(lambda: _entry(_W1(), 8, -d_m1 / (n1 * k_t1)), Verdict.REFUTED,
+                 id="d_m1-sign-flipped"),
+    pytest.param(lambda: _entry(_entry(_W1(), 8, 2 * d_m1 / (n1 * k_t1)), 9, 2 * d_m2 / (n2 * k_t2)),
+                 Verdict.HOLDS_IF, id="d_m-doubled"),
+])
+def test_eq18_disturbance_entry_mutations(W1, verdict):
+    """A bound smaller than d_mi (halved, or of the wrong sign) fails at τ_di = −d_mi for
+    every parameter set: refuted.  A doubled bound weakens the condition on m12."""
+    f = check_eq18(W1=W1())
+    assert f.verdict == verdict, f.evidence
+    if verdict == Verdict.HOLDS_IF:
+        assert f.condition != check_eq18().condition and "m12" in f.condition
+
+
+def test_eq18_condition_is_computed_not_fixed_text():
+    """The paper's condition: m12 ≤ 0 in the physical parameters, the reading solved for m12 and
+    rearranged from the sign factor; the implied vertex conditions are reported as implied."""
+    f = check_eq18()
+    assert f.condition == ("I_c + 2*I_m - R**2*m_c + d**2*m_c ≥ 0 (i.e. m12 ≤ 0: R**2*m_c ≤ "
+                           "I_c + 2*I_m + d**2*m_c — M⁻¹ has no negative entry)")
+    assert "follow from -m12 ≥ 0" in f.evidence
 
 
 # --- eq19-bound, eq25, remark2 -----------------------------------------------------------------

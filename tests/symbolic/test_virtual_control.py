@@ -136,22 +136,47 @@ def test_eq14_h2_holds_for_a_denominator_without_real_zero(gain):
     assert f.verdict == Verdict.HOLDS != REGISTRY["eq14-h2"].expect, f.evidence
 
 
-@pytest.mark.xfail(strict=True, reason="finding: eq14-h2 always writes the condition as "
-                   "'S11 > zero' ('positive for larger S11'), whatever the sign of the gain")
-def test_eq14_h2_condition_points_the_right_way_for_a_sign_flipped_gain():
-    """With 1 − k1 v_r S11/(1 + (k1 S12 v_r)²) the denominator is > 0 only *below* its zero.
+@pytest.mark.parametrize("gain, sign", [
+    pytest.param(lambda: eq13_heading_gain(), 1, id="paper"),
+    pytest.param(lambda: 2 - eq13_heading_gain(), 1, id="sign-flipped"),
+    pytest.param(lambda: -eq13_heading_gain(), -1, id="negated"),
+])
+def test_eq14_h2_condition_points_the_right_way_for_a_sign_flipped_gain(gain, sign):
+    """The stated region is where the denominator keeps the sign it has at S11 = 0.
 
-    Take a point that satisfies the stated condition; the mutated denominator
-    must be positive there.
+    With 1 − k1 v_r S11/(1 + (k1 S12 v_r)²) the denominator is > 0 only *below* its zero:
+    on a grid of S11 (k1 = v_r = 1, S12 = 0 and 0.7) the stated condition holds exactly where
+    sign · denominator > 0, and both sides of the zero occur on the grid.
     """
-    gain = 2 - eq13_heading_gain()          # 1 − k1 v_r S11 / (1 + (k1 S12 v_r)²)
-    f = check_eq14_h2(gain=gain)
+    g = gain()
+    f = check_eq14_h2(gain=g)
     assert f.verdict == Verdict.HOLDS_IF
     names = {s.name: s for s in (S11, S12, k1, v_r)}
     stated = sp.sympify(f.condition.split(" along")[0], locals=names)
-    pt = {k1: 1, v_r: 1, S12: 0, S11: 2}
-    assert bool(stated.subs(pt))                    # S11 = 2 satisfies the stated condition
-    assert 2 - _heading_gain(1.0, 1.0, 2.0, 0.0) > 0    # ... but the denominator is −1 there
+    args = (k1, v_r, S12, S11)
+    g_f, stated_f = sp.lambdify(args, g), sp.lambdify(args, stated)
+    seen = set()
+    for s12 in (0.0, 0.7):
+        for s11 in np.linspace(-3, 3, 61):
+            value = g_f(1.0, 1.0, s12, s11)
+            if abs(value) < 1e-9:
+                continue
+            inside = bool(stated_f(1.0, 1.0, s12, s11))
+            seen.add(inside)
+            assert inside == (sign * value > 0), (s11, s12, value)
+    assert seen == {True, False}
+    # |S11| < 1/(k1 v_r), sufficient for all three, keeps that sign
+    for s11 in (-0.99, -0.5, 0.0, 0.5, 0.99):
+        assert sign * g_f(1.0, 1.0, 0.3, s11) > 0
+
+
+def test_eq14_h2_sufficient_conditions_follow_the_sign_of_the_gain():
+    """'S11 ≥ 0' is sufficient for the paper's gain and 'S11 ≤ 0' for the sign-flipped one."""
+    paper = check_eq14_h2().condition
+    flipped = check_eq14_h2(gain=2 - eq13_heading_gain()).condition
+    assert "|S11| < 1/(k1*v_r)" in paper and "|S11| < 1/(k1*v_r)" in flipped
+    assert "S11 ≥ 0" in paper and "S11 ≤ 0" not in paper
+    assert "S11 ≤ 0" in flipped and "S11 ≥ 0" not in flipped
 
 
 # --- remark4 -------------------------------------------------------------------------------
