@@ -109,7 +109,7 @@ def main(argv=None) -> int:
             d = Path(tmp, disc)
             gen = render(s, discretization=disc)
             write(gen, d)
-            lib = build(d).library
+            lib = build(d).shared_object
             (d / "bench.c").write_text(_DRIVER)
             exe = d / "bench"
             subprocess.run([cc, "-std=c99", "-O2", "-I", str(d), str(d / "bench.c"),

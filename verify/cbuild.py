@@ -47,7 +47,7 @@ class Build:
     """What :func:`build` produced: the shared library and the harness (or None)."""
 
     directory: Path
-    library: Path
+    shared_object: Path
     harness: Path | None
 
 

@@ -43,7 +43,7 @@ def runtime(tmp_path_factory):
 def test_generated_code_compiles_under_strict_flags(tmp_path, opts):
     """-std=c99 -Wall -Wextra -Werror -pedantic -O2, every option combination (see fixtures too)."""
     write(render(Scenario.paper(), **opts), tmp_path)
-    assert build(tmp_path).library.exists()
+    assert build(tmp_path).shared_object.exists()
 
 
 def test_strict_build_rejects_a_warning(tmp_path):
@@ -81,7 +81,7 @@ def test_compiled_controller_and_plant_agree_with_casadi_at_random_points(baked,
     s = Scenario.paper()
     g, h = s.gains.vector(), s.simulation.dt
     args = _random_inputs(rng, N_POINTS)
-    lib = str(baked.library)
+    lib = str(baked.shared_object)
     worst = {
         "step (baked rk4)": _compare(ca.external("dsc_controller_step", lib),
                                      controller_step_function(discretization="rk4", gains=g, h=h),
@@ -92,7 +92,7 @@ def test_compiled_controller_and_plant_agree_with_casadi_at_random_points(baked,
     gains = np.tile(g[:, None], (1, N_POINTS)) * rng.uniform(0.5, 2.0, (g.size, N_POINTS))
     hh = rng.uniform(1e-4, 1e-2, (1, N_POINTS))
     worst["step (runtime euler)"] = _compare(
-        ca.external("dsc_controller_step", str(runtime.library)),
+        ca.external("dsc_controller_step", str(runtime.shared_object)),
         controller_step_function(discretization="euler"), [*args, gains, hh])
     phys = s.physical.vector()[:, None] * rng.uniform(0.8, 1.2, (22, N_POINTS))
     pargs = [args[0], args[1], args[2], rng.uniform(-24, 24, (2, N_POINTS)),
@@ -107,7 +107,7 @@ def test_agreement_check_detects_a_wrong_gain(baked, rng):
     g = s.gains.vector().copy()
     g[0] *= 1 + 1e-9
     args = _random_inputs(rng, 50)
-    assert _compare(ca.external("dsc_controller_step", str(baked.library)),
+    assert _compare(ca.external("dsc_controller_step", str(baked.shared_object)),
                     controller_step_function(discretization="rk4", gains=g, h=s.simulation.dt),
                     args) > 1e-12
 

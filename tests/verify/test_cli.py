@@ -145,7 +145,7 @@ def test_codegen_float_reports_the_error_against_double(tmp_path, capsys):
 def test_simulate_with_controller_lib_from_codegen(tmp_path, capsys):
     from dsclab.verify.cbuild import build
     assert main(["codegen", "--out", str(tmp_path / "c"), "--discretization", "euler"]) == 0
-    lib = build(tmp_path / "c").library
+    lib = build(tmp_path / "c").shared_object
     capsys.readouterr()
     assert main(["simulate", "--controller-lib", str(lib), "--noise", "off", "--duration", "1",
                  "--out", str(tmp_path / "run")]) == 0

@@ -17,7 +17,7 @@ def libs(tmp_path_factory):
     for gains, disc in (("baked", "rk4"), ("runtime", "euler")):
         d = tmp_path_factory.mktemp(f"{gains}_{disc}")
         write(render(Scenario.paper(), gains=gains, discretization=disc), d)
-        out[gains] = build(d).library
+        out[gains] = build(d).shared_object
     return out
 
 
