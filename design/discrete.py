@@ -43,13 +43,31 @@ import numpy as np
 from .functions import N_P, N_X, X_LAYOUT, controller_function, plant_function, reference_function
 from .schedule import Schedule
 
-__all__ = ["DISCRETIZATIONS", "controller_step_function", "controller_rhs_function",
+__all__ = ["rk4", "DISCRETIZATIONS", "controller_step_function", "controller_rhs_function",
            "controller_info_function", "sampled_step_function", "STEP_OUTPUTS"]
 
 #: Controller discretizations, with the integer code stored in generated libraries.
 DISCRETIZATIONS = {"euler": 1, "rk4": 2}
 #: Outputs of the step, in order.
 STEP_OUTPUTS = ("u", "xc_next", "S1", "S13", "S2", "S3", "xbar2", "xbar3")
+
+
+def rk4(f, t, z, h, *, k1=None):
+    """One classical Runge–Kutta 4 step of ż = f(t, z) (symbolic or numeric); ``k1`` = f(t, z) if known.
+
+    The one RK4 formula of dsclab: the compiled rollout, the sampled-data
+    plant and the controller's ``rk4`` discretization all use it.
+
+    Examples
+    --------
+    >>> round(rk4(lambda t, z: -z, 0.0, 1.0, 0.1), 10)   # exp(-0.1) to 4th order
+    0.9048375
+    """
+    k1 = f(t, z) if k1 is None else k1
+    k2 = f(t + h / 2, z + h / 2 * k1)
+    k3 = f(t + h / 2, z + h / 2 * k2)
+    k4 = f(t + h, z + h * k3)
+    return z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def _check_discretization(discretization: str) -> None:
@@ -118,17 +136,13 @@ def _runtime_step(discretization: str, name: str, options) -> ca.Function:
     ctrl = controller_function(options)
     out = ctrl(x1, x2, x3, ref, xc, g)
 
-    def f(z):
+    def f(_t, z):  # measurement and reference held over the step
         return ctrl(x1, x2, x3, ref, z, g)[1]
 
-    k1 = out[1]
     if discretization == "euler":
-        xc_next = xc + h * k1
+        xc_next = xc + h * out[1]
     else:
-        k2 = f(xc + h / 2 * k1)
-        k3 = f(xc + h / 2 * k2)
-        k4 = f(xc + h * k3)
-        xc_next = xc + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        xc_next = rk4(f, 0.0, xc, h, k1=out[1])
     return ca.Function(name, [x1, x2, x3, ref, xc, g, h], [out[0], xc_next, *out[2:]],
                        ["x1", "x2", "x3", "ref", "xc", "gains", "h"], list(STEP_OUTPUTS),
                        {"cse": True})
@@ -225,12 +239,7 @@ def sampled_step_function(schedule: Schedule, step: ca.Function) -> ca.Function:
         d = plant(z[0:3], z[3:5], z[5:7], u, tau_d, phys)
         return ca.vertcat(*d, ref_fn(tt, z[7:10])[1])
 
-    z = X[0:10]
-    k1 = g(t, z)
-    k2 = g(t + h / 2, z + h / 2 * k1)
-    k3 = g(t + h / 2, z + h / 2 * k2)
-    k4 = g(t + h, z + h * k3)
-    z_next = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    z_next = rk4(g, t, X[0:10], h)
     Y = ca.vertcat(u, *out[2:], zr)
     return ca.Function("sampled_step", [X, q, e], [ca.vertcat(z_next, xc_next), Y],
                        ["X", "q", "e"], ["X_next", "Y"])

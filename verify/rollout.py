@@ -27,7 +27,7 @@ from functools import lru_cache
 
 import casadi as ca
 
-from ..design.discrete import controller_step_function, sampled_step_function
+from ..design.discrete import controller_step_function, rk4, sampled_step_function
 from ..design.functions import N_P, N_X, closed_loop_function
 from ..design.schedule import Schedule
 from .compile import CompiledLibrary, compiled
@@ -60,10 +60,7 @@ def rk4_step(f: ca.Function) -> ca.Function:
     p, h = q[:npar], q[npar]
     t, tau_d = e[0], e[1:3]
     k1, Y = f(t, X, p, tau_d)
-    k2 = f(t + h / 2, X + h / 2 * k1, p, tau_d)[0]
-    k3 = f(t + h / 2, X + h / 2 * k2, p, tau_d)[0]
-    k4 = f(t + h, X + h * k3, p, tau_d)[0]
-    X_next = X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    X_next = rk4(lambda tt, z: f(tt, z, p, tau_d)[0], t, X, h, k1=k1)
     # cse: merge the identical subexpressions of the four stages (halves the cost).
     return ca.Function("rk4_step", [X, q, e], [X_next, Y], ["X", "q", "e"], ["X_next", "Y"],
                        {"cse": True})
