@@ -101,6 +101,19 @@ def _compiled_chunk(schedule, controller, K: int, with_reverse: bool):
     return lib["chunk_metrics"]
 
 
+_MAPS: dict = {}
+
+
+def _mapped(run: ca.Function, n: int, workers: int) -> ca.Function:
+    """``run.map(n, "thread", workers)``, built once per size (building one takes ~0.4 s)."""
+    key = (id(run), n, workers)
+    if key not in _MAPS:
+        if len(_MAPS) > 32:
+            _MAPS.clear()
+        _MAPS[key] = (run, run.map(n, "thread", workers))
+    return _MAPS[key][1]
+
+
 @dataclass(frozen=True)
 class BatchRunner:
     """The compiled metrics rollout of one schedule and horizon.
@@ -165,7 +178,7 @@ class BatchRunner:
         n = len(cols)
         stacked = [np.column_stack([c[i] for c in cols]) if i != 3 else
                    np.hstack([c[3] for c in cols]) for i in range(5)]
-        fn = self.run if n == 1 else self.run.map(n, "thread", min(workers, n))
+        fn = self.run if n == 1 else _mapped(self.run, n, min(workers, n))
         _, a_end = fn(*stacked)
         a_end = np.asarray(a_end).reshape(N_ACC, n)
         t0 = (MetricOptions() if options is None else options).t0
