@@ -19,7 +19,7 @@ Examples
 >>> s = Scenario.load('paper-noise-free').with_simulation(duration=2.0)
 >>> runner = BatchRunner.for_scenario(s)
 >>> rows = runner.evaluate([s, s.replace(gains=s.gains.replace(k1=4.0))])
->>> rows[0]['max_u'] == rows[1]['max_u'], rows[0]['diverged']
+>>> rows[0]['energy'] == rows[1]['energy'], rows[0]['diverged']
 (False, 0.0)
 """
 

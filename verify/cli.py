@@ -40,6 +40,9 @@ examples:
   dsclab complexity --out out/complexity  Remark 3: DSC vs backstepping, measured
   dsclab analyze --out out/analysis       poles and damping about a straight line
   dsclab report --out out/report          the derivation as a notebook and an HTML page
+  dsclab sweep --vary k1=1:5:9 --vary tau2=log:0.002:0.05:7 --out out/sweep
+  dsclab sweep --vary k1=log:1.5:6:10 --vary k2=log:1.5:6:10 --grid --seeds 3
+  dsclab sweep ... --resume               finish a killed sweep (same options)
   dsclab simulate --help                  options of one command
 """
 
@@ -219,6 +222,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .reporting import add_report_parser
     add_report_parser(sub)
+    from .sweep import add_sweep_parser
+    add_sweep_parser(sub)
     return parser
 
 
@@ -345,6 +350,11 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from .sweep import cmd_sweep
+    return cmd_sweep(args)
+
+
 def _cmd_report(args) -> int:
     from .reporting import cmd_report
     return cmd_report(args)
@@ -376,7 +386,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return {"simulate": _cmd_simulate, "paper": _cmd_paper,
                 "check": _cmd_check, "codegen": _cmd_codegen,
                 "complexity": _cmd_complexity, "analyze": _cmd_analyze,
-                "report": _cmd_report}[args.command](args)
+                "report": _cmd_report, "sweep": _cmd_sweep}[args.command](args)
     except ScenarioError as exc:
         print(f"dsclab {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -144,12 +144,16 @@ def compiled(functions: Sequence[ca.Function], *, tag: str, cflags: Sequence[str
         src = cache / f"{tag}-{key}.c"
         cached = lib.exists()
         if not cached:
-            src.write_text(source)
+            # per-process source and output, renamed into place: concurrent processes
+            # compiling the same library never read or load a half-written file
+            own_src = cache / f"{tag}-{key}.{os.getpid()}.c"
+            own_src.write_text(source)
             partial = cache / f"{tag}-{key}.{os.getpid()}.so.tmp"
-            cmd = [cc, *cflags, str(src), "-o", str(partial), "-lm"]
+            cmd = [cc, *cflags, str(own_src), "-o", str(partial), "-lm"]
             proc = subprocess.run(cmd, capture_output=True, text=True)
             if proc.returncode != 0:
                 raise RuntimeError(f"C compilation failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
+            os.replace(own_src, src)
             os.replace(partial, lib)  # atomic: concurrent processes never load a half-written file
     loaded = {f.name(): ca.external(f.name(), str(lib)) for f in functions}
     return CompiledLibrary(loaded, lib, native=True, cached=cached, key=key, source=src,

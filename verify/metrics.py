@@ -137,6 +137,14 @@ def accumulator_step() -> ca.Function:
                        ["a", "X_next", "Y", "t", "dt", "mp"], ["a_next"])
 
 
+@lru_cache(maxsize=8)
+def _compiled_accumulator(n: int) -> ca.Function:
+    """:func:`accumulator_step` folded over ``n`` samples, compiled to C (cached on disk)."""
+    from .compile import compiled
+    fn = accumulator_step().mapaccum(f"acc_trace{n}", n)
+    return compiled([fn], tag=f"metrics_acc{n}")[fn.name()]
+
+
 def initial_accumulator(X0) -> np.ndarray:
     """The accumulator before the first sample (â = â(0), no divergence).
 
@@ -188,7 +196,7 @@ def trace_metrics(trace, options: MetricOptions | None = None) -> dict:
                    trace.ahat])
     Y = np.vstack([trace.u, trace.S1, trace.S13, trace.S2, trace.S3, trace.xbar2, trace.xbar3,
                    trace.ref[3:6]])
-    acc = accumulator_step().mapaccum("acc_trace", n)
+    acc = _compiled_accumulator(n)
     a = acc(initial_accumulator(X[:, 0]), X[:, 1:], Y[:, :n], t[:n], dt, opts.vector())
     a_final = np.asarray(a)[:, -1]
     return finalize(a_final, duration=float(t[-1] - t[0]), t0=opts.t0)

@@ -16,6 +16,7 @@ Output directory layout::
     DIR/complexity.txt, .json, .png     Remark 3 measured: DSC vs backstepping, level by level
     DIR/adaptation.txt, .json, .png     Remark 6: sigma-mod, e-mod, projection over 600 s
     DIR/analysis.txt, .json, filters.png  poles about a straight line; DSC filters vs loop
+    DIR/sweep/results.csv, meta.json, plots/   one-at-a-time sweep of every gain (×1/2 … ×2)
     DIR/derivation.ipynb, .html         the derivation walked through, derived and checked
     DIR/summary.txt                     what was run and what came out
 
@@ -24,7 +25,8 @@ Examples
 >>> [name for name, _ in PAPER_STEPS]  # doctest: +NORMALIZE_WHITESPACE
 ['simulate', 'compare with the digitized paper curves', 'machine-check the derivation',
  'measure Remark 3 (complexity)', 'Remark 6 adaptation study (600 s)',
- 'linearize about a straight line', 'derivation report (notebook + HTML)']
+ 'linearize about a straight line', 'one-at-a-time gain sweep (85 runs)',
+ 'derivation report (notebook + HTML)']
 """
 
 from __future__ import annotations
@@ -128,6 +130,11 @@ def _step_adaptation(ctx: PaperContext) -> None:
     ctx.lines += study.report().splitlines()
 
 
+def _step_sweep(ctx: PaperContext) -> None:
+    from .sweep import paper_sweep_step
+    paper_sweep_step(ctx)   # 17 gains × 5 log-spaced values in [g/2, 2g] = 85 runs
+
+
 def _step_report(ctx: PaperContext) -> None:
     from .reporting import paper_report_step
     paper_report_step(ctx)
@@ -141,6 +148,7 @@ PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("measure Remark 3 (complexity)", _step_complexity),
     ("Remark 6 adaptation study (600 s)", _step_adaptation),
     ("linearize about a straight line", _step_analyze),
+    ("one-at-a-time gain sweep (85 runs)", _step_sweep),
     ("derivation report (notebook + HTML)", _step_report),
 ]
 
