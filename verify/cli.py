@@ -43,6 +43,9 @@ examples:
   dsclab sweep --vary k1=1:5:9 --vary tau2=log:0.002:0.05:7 --out out/sweep
   dsclab sweep --vary k1=log:1.5:6:10 --vary k2=log:1.5:6:10 --grid --seeds 3
   dsclab sweep ... --resume               finish a killed sweep (same options)
+  dsclab sensitivity --method local       d ln J / d ln p for every gain (reverse-mode AD)
+  dsclab sensitivity --method sobol --n 64
+  dsclab montecarlo --n 200 --spread 20%  robustness to the physical parameters
   dsclab simulate --help                  options of one command
 """
 
@@ -224,6 +227,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_report_parser(sub)
     from .sweep import add_sweep_parser
     add_sweep_parser(sub)
+    from .sensitivity import add_sensitivity_parser
+    add_sensitivity_parser(sub)
+    from .montecarlo import add_montecarlo_parser
+    add_montecarlo_parser(sub)
     return parser
 
 
@@ -350,6 +357,16 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
+def _cmd_sensitivity(args) -> int:
+    from .sensitivity import cmd_sensitivity
+    return cmd_sensitivity(args)
+
+
+def _cmd_montecarlo(args) -> int:
+    from .montecarlo import cmd_montecarlo
+    return cmd_montecarlo(args)
+
+
 def _cmd_sweep(args) -> int:
     from .sweep import cmd_sweep
     return cmd_sweep(args)
@@ -386,7 +403,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return {"simulate": _cmd_simulate, "paper": _cmd_paper,
                 "check": _cmd_check, "codegen": _cmd_codegen,
                 "complexity": _cmd_complexity, "analyze": _cmd_analyze,
-                "report": _cmd_report, "sweep": _cmd_sweep}[args.command](args)
+                "report": _cmd_report, "sweep": _cmd_sweep,
+                "sensitivity": _cmd_sensitivity, "montecarlo": _cmd_montecarlo}[args.command](args)
     except ScenarioError as exc:
         print(f"dsclab {args.command}: error: {exc}", file=sys.stderr)
         return 2

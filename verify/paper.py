@@ -17,6 +17,8 @@ Output directory layout::
     DIR/adaptation.txt, .json, .png     Remark 6: sigma-mod, e-mod, projection over 600 s
     DIR/analysis.txt, .json, filters.png  poles about a straight line; DSC filters vs loop
     DIR/sweep/results.csv, meta.json, plots/   one-at-a-time sweep of every gain (×1/2 … ×2)
+    DIR/sensitivity_local.txt, .json, tornado.png  d ln J / d ln p of every metric (reverse AD)
+    DIR/remark5.txt, .json, .png        Remark 5: each piece swept alone, verdict per piece
     DIR/derivation.ipynb, .html         the derivation walked through, derived and checked
     DIR/summary.txt                     what was run and what came out
 
@@ -26,7 +28,8 @@ Examples
 ['simulate', 'compare with the digitized paper curves', 'machine-check the derivation',
  'measure Remark 3 (complexity)', 'Remark 6 adaptation study (600 s)',
  'linearize about a straight line', 'one-at-a-time gain sweep (85 runs)',
- 'derivation report (notebook + HTML)']
+ 'local sensitivity of every metric to every gain (AD)',
+ 'Remark 5 by simulation (one-gain sweeps)', 'derivation report (notebook + HTML)']
 """
 
 from __future__ import annotations
@@ -135,6 +138,19 @@ def _step_sweep(ctx: PaperContext) -> None:
     paper_sweep_step(ctx)   # 17 gains × 5 log-spaced values in [g/2, 2g] = 85 runs
 
 
+def _step_sensitivity(ctx: PaperContext) -> None:
+    from .sensitivity import local_sensitivity
+    local = local_sensitivity(ctx.scenario)
+    ctx.files.update(local.save(ctx.out))
+    ctx.lines.append("")
+    ctx.lines += local.report().splitlines()
+
+
+def _step_remark5(ctx: PaperContext) -> None:
+    from .remark5 import paper_remark5_step
+    paper_remark5_step(ctx)
+
+
 def _step_report(ctx: PaperContext) -> None:
     from .reporting import paper_report_step
     paper_report_step(ctx)
@@ -149,6 +165,8 @@ PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("Remark 6 adaptation study (600 s)", _step_adaptation),
     ("linearize about a straight line", _step_analyze),
     ("one-at-a-time gain sweep (85 runs)", _step_sweep),
+    ("local sensitivity of every metric to every gain (AD)", _step_sensitivity),
+    ("Remark 5 by simulation (one-gain sweeps)", _step_remark5),
     ("derivation report (notebook + HTML)", _step_report),
 ]
 

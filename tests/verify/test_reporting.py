@@ -99,7 +99,12 @@ def test_section_iv_parts_appear_and_missing_features_get_one_sentence(built):
     notes = [o.data["text/markdown"] for c in nb.cells if c.cell_type == "code"
              for o in c.outputs if "text/markdown" in o.get("data", {})]
     sens = [n for n in notes if n.startswith("Sensitivity studies")]
-    assert len(sens) == 1 and sens[0].count(". ") == 0 and sens[0].endswith(".")
+    import importlib.util
+    if importlib.util.find_spec("dsclab.verify.sensitivity") is not None:
+        # the feature exists: its summary is shown, the placeholder sentence is not
+        assert "normalized sensitivities d ln J / d ln p" in page and sens == []
+    else:
+        assert len(sens) == 1 and sens[0].count(". ") == 0 and sens[0].endswith(".")
 
 
 def test_the_kernel_is_this_interpreter():
