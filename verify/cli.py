@@ -15,7 +15,6 @@ dsclab ...
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -23,6 +22,7 @@ from typing import Sequence
 
 from ..design.errors import ScenarioError
 from ..design.scenario import BUILTIN_SCENARIOS, Scenario
+from .cliargs import nonneg_int, positive_float
 from .errors import DivergenceError
 
 __all__ = ["main", "build_parser"]
@@ -57,27 +57,8 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _positive(name: str):
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a positive number (seconds), got {text!r}")
-        if not math.isfinite(value) or value <= 0:
-            raise argparse.ArgumentTypeError(f"expected a positive number (seconds), got {text!r}")
-        return value
-    parse.__name__ = name
-    return parse
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return value
+_positive = positive_float
+_seed = nonneg_int("seed")
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:

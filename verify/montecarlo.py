@@ -410,17 +410,7 @@ def add_montecarlo_parser(sub) -> Any:
             raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[1]) from None
     spread.__name__ = "spread"
 
-    def number(kind, check, what):
-        def parse(text: str):
-            try:
-                v = kind(text)
-            except ValueError:
-                raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-            if not check(v):
-                raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
-            return v
-        parse.__name__ = what
-        return parse
+    from .cliargs import number
 
     p = sub.add_parser(
         "montecarlo", help="robustness: runs with every physical parameter perturbed",

@@ -936,35 +936,10 @@ def add_sensitivity_parser(sub) -> Any:
     """
     import argparse
 
-    def count(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-        return value
-    count.__name__ = "integer"
-
-    def seed(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-        if value < 0:
-            raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-        return value
-    seed.__name__ = "seed"
-
-    def nonneg(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a non-negative number, got {text!r}") from None
-        if not (math.isfinite(value) and value >= 0):
-            raise argparse.ArgumentTypeError(f"expected a non-negative number, got {text!r}")
-        return value
-    nonneg.__name__ = "seconds"
+    from .cliargs import nonneg_float, nonneg_int, positive_int
+    count = positive_int("integer")
+    seed = nonneg_int("seed")
+    nonneg = nonneg_float("seconds", unit="")
 
     p = sub.add_parser(
         "sensitivity", help="sensitivity of the metrics to the gains: local AD gradients, "

@@ -75,6 +75,7 @@ import numpy as np
 from ..design.errors import ScenarioError
 from ..design.params import Gains, PhysicalParams
 from ..design.scenario import BUILTIN_SCENARIOS, Scenario
+from .cliargs import nonneg_float, positive_float, positive_int
 from .metrics import METRICS, UNITS, MetricOptions
 
 __all__ = ["SweepError", "DaskMissingError", "SchedulerError", "PARAMETERS", "KEY_METRICS",
@@ -1462,33 +1463,6 @@ def plot_sweep(spec: SweepSpec, rows: list[dict], out: str | Path, *,
 # command line and main job
 # --------------------------------------------------------------------------------------
 
-def _positive_int(name: str):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-        return value
-    parse.__name__ = name
-    return parse
-
-
-def _positive_float(name: str, *, zero: bool = False):
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            value = float("nan")
-        if not math.isfinite(value) or value < 0 or (value == 0 and not zero):
-            kind = "non-negative" if zero else "positive"
-            raise argparse.ArgumentTypeError(f"expected a {kind} number (seconds), got {text!r}")
-        return value
-    parse.__name__ = name
-    return parse
-
-
 def _axis_arg(text: str) -> Axis:
     try:
         return parse_axis(text)
@@ -1537,12 +1511,12 @@ def add_sweep_parser(sub) -> Any:
     mode.add_argument("--grid", dest="mode", action="store_const", const="grid",
                       help="the Cartesian product of all values")
     sw.set_defaults(mode="oat")
-    sw.add_argument("--seeds", type=_positive_int("seeds"), default=1, metavar="N",
+    sw.add_argument("--seeds", type=positive_int("seeds"), default=1, metavar="N",
                     help="disturbance seeds per point: the scenario's seed and the N-1 after "
                          "it (default: 1; ignored without disturbance)")
-    sw.add_argument("--workers", type=_positive_int("workers"), default=None, metavar="N",
+    sw.add_argument("--workers", type=positive_int("workers"), default=None, metavar="N",
                     help="local worker processes (default: the machine's cores)")
-    sw.add_argument("--block", type=_positive_int("block"), default=None, metavar="RUNS",
+    sw.add_argument("--block", type=positive_int("block"), default=None, metavar="RUNS",
                     help="runs per compiled call (default: about 0.5 s of work, at most 64)")
     sw.add_argument("--out", type=Path, default=Path("out/sweep"), metavar="DIR",
                     help="output directory (default: out/sweep)")
@@ -1556,9 +1530,9 @@ def add_sweep_parser(sub) -> Any:
                          "(e.g. tcp://10.0.0.5:8786; needs dask[distributed])")
     sw.add_argument("--noise", choices=("on", "off"), default=None,
                     help="disturbance on or off (default: as in the scenario)")
-    sw.add_argument("--duration", type=_positive_float("duration"), default=None,
+    sw.add_argument("--duration", type=positive_float("duration"), default=None,
                     help="simulated time in s (default: the scenario's)")
-    sw.add_argument("--t0", type=_positive_float("t0", zero=True), default=None,
+    sw.add_argument("--t0", type=nonneg_float("t0"), default=None,
                     help="start of the rms/max window of the metrics in s (default: 20, or "
                          "half the duration when shorter)")
     sw.add_argument("--no-plots", action="store_true", help="do not draw DIR/plots/*.png")

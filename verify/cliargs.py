@@ -1,0 +1,57 @@
+"""Argument types shared by the ``dsclab`` subcommands: numbers checked at the edge.
+
+Each returns an ``argparse`` type whose error is one line, ``expected WHAT, got 'TEXT'``.
+
+Examples
+--------
+>>> positive_int("n")("3")
+3
+>>> positive_float("dt")("-1")
+Traceback (most recent call last):
+...
+argparse.ArgumentTypeError: expected a positive number (seconds), got '-1'
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Callable
+
+__all__ = ["number", "positive_int", "nonneg_int", "positive_float", "nonneg_float"]
+
+
+def number(kind: type, check: Callable[[float], bool], what: str, *, name: str | None = None):
+    """An argparse type: ``kind(text)`` that passes ``check``, else ``expected {what}``."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not check(value):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+    parse.__name__ = name or what
+    return parse
+
+
+def positive_int(name: str = "integer"):
+    """An integer ≥ 1."""
+    return number(int, lambda v: v >= 1, "a positive integer", name=name)
+
+
+def nonneg_int(name: str = "integer"):
+    """An integer ≥ 0 (e.g. a seed)."""
+    return number(int, lambda v: v >= 0, "a non-negative integer", name=name)
+
+
+def positive_float(name: str = "number", *, unit: str = " (seconds)"):
+    """A finite number > 0."""
+    return number(float, lambda v: math.isfinite(v) and v > 0,
+                  f"a positive number{unit}", name=name)
+
+
+def nonneg_float(name: str = "number", *, unit: str = " (seconds)"):
+    """A finite number ≥ 0."""
+    return number(float, lambda v: math.isfinite(v) and v >= 0,
+                  f"a non-negative number{unit}", name=name)
