@@ -32,7 +32,7 @@ from .errors import ScenarioError
 from .params import Gains, PhysicalParams, check_number
 from .schedule import Schedule
 
-__all__ = ["Initial", "Disturbance", "SimulationOptions", "ControllerOptions", "Scenario",
+__all__ = ["read_toml", "Initial", "Disturbance", "SimulationOptions", "ControllerOptions", "Scenario",
            "BUILTIN_SCENARIOS"]
 
 #: Built-in scenario names.
@@ -74,6 +74,27 @@ def _check_choice(fieldname: str, value: Any, choices: tuple[str, ...]) -> str:
     if value not in choices:
         raise ScenarioError(fieldname, f"one of {', '.join(repr(c) for c in choices)}", value)
     return value
+
+
+def read_toml(path: str | Path, *, what: str) -> dict:
+    """Parse a TOML file; an unreadable file or invalid TOML is a one-line :class:`ScenarioError`.
+
+    Examples
+    --------
+    >>> read_toml("no-such.toml", what="a readable file")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    dsclab.design.errors.ScenarioError: no-such.toml: expected a readable file (...)
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(str(path), what, detail=exc.strerror or str(exc)) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(str(path), "valid TOML", detail=str(exc)) from None
 
 
 @dataclass(frozen=True)
@@ -322,17 +343,7 @@ class Scenario:
         ScenarioError
             For an unreadable file, invalid TOML or any invalid field.
         """
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ScenarioError(str(path), "a readable scenario file",
-                                detail=exc.strerror or str(exc)) from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(str(path), "valid TOML", detail=str(exc)) from None
-        return cls.from_dict(data)
+        return cls.from_dict(read_toml(path, what="a readable scenario file"))
 
     @classmethod
     def load(cls, name_or_path: str | Path) -> "Scenario":

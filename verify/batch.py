@@ -41,7 +41,7 @@ from .metrics import N_ACC, MetricOptions, accumulator_step, finalize, initial_a
 from .rollout import Rollout
 from .simulation import parameter_vector
 
-__all__ = ["BatchRunner", "chunk_size", "default_workers"]
+__all__ = ["BatchRunner", "chunk_size", "default_workers", "compiled_chunk"]
 
 
 def default_workers() -> int:
@@ -90,15 +90,19 @@ def _chunk_metrics_fn(schedule, controller, K: int) -> ca.Function:
 
 
 @lru_cache(maxsize=8)
-def _compiled_chunk(schedule, controller, K: int, with_reverse: bool):
+def compiled_chunk(schedule, controller, K: int, *, adjoints: tuple = ()) -> ca.Function:
+    """The compiled chunk (rollout + metrics, ``K`` steps) of ``schedule`` and ``controller``.
+
+    ``adjoints`` lists numbers of reverse directions whose derivative functions
+    (``adj<n>_chunk_metrics``) are compiled into the same library, where
+    ``casadi.external`` finds them for reverse-mode AD through whole runs
+    (:mod:`dsclab.verify.sensitivity` uses 1 and 4).
+    """
     fn = _chunk_metrics_fn(schedule, controller, K)
-    functions = [fn]
-    if with_reverse:   # adj1_chunk_metrics: casadi.external finds it for reverse mode
-        functions.append(fn.reverse(1))
-    lib = compiled(functions, tag=f"chunk_metrics{K}" + ("_rev" if with_reverse else "")
-                   + ("" if controller is None or controller.kind == "dsc"
-                      else f"_{controller.kind}"))
-    return lib["chunk_metrics"]
+    functions = [fn] + [fn.reverse(int(n)) for n in adjoints]
+    tag = (f"chunk_metrics{K}" + "".join(f"_adj{int(n)}" for n in adjoints)
+           + ("" if controller is None or controller.kind == "dsc" else f"_{controller.kind}"))
+    return compiled(functions, tag=tag)["chunk_metrics"]
 
 
 _MAPS: dict = {}
@@ -132,11 +136,11 @@ class BatchRunner:
     duration: float
 
     @classmethod
-    def for_scenario(cls, scenario: Scenario, *, with_reverse: bool = False) -> "BatchRunner":
+    def for_scenario(cls, scenario: Scenario, *, adjoints: tuple = ()) -> "BatchRunner":
         """The runner for ``scenario``'s schedule, horizon and controller.
 
-        ``with_reverse`` also compiles the chunk's reverse-mode derivative, for
-        gradients through the whole run (:mod:`dsclab.verify.sensitivity`).
+        ``adjoints``: reverse-direction counts compiled with the chunk (see
+        :func:`compiled_chunk`), for gradients through the whole run.
         """
         opts = scenario.simulation
         if opts.integrator != "rk4" or opts.discretization != "continuous":
@@ -145,7 +149,8 @@ class BatchRunner:
                              "'continuous')")
         n = opts.n_steps
         K = chunk_size(n)
-        chunk = _compiled_chunk(scenario.reference, scenario.controller, K, with_reverse)
+        chunk = compiled_chunk(scenario.reference, scenario.controller, K,
+                               adjoints=tuple(adjoints))
         X0 = ca.MX.sym("X0", N_X)
         a0 = ca.MX.sym("a0", N_ACC)
         q = ca.MX.sym("q", N_P + 1)

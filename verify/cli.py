@@ -22,7 +22,7 @@ from typing import Sequence
 
 from ..design.errors import ScenarioError
 from ..design.scenario import BUILTIN_SCENARIOS, Scenario
-from .cliargs import nonneg_int, positive_float
+from .cliargs import nonneg_int, positive_float, wants_progress
 from .errors import DivergenceError
 
 __all__ = ["main", "build_parser"]
@@ -236,8 +236,7 @@ def _load_scenario(args) -> Scenario:
     return scenario
 
 
-def _progress(args) -> bool:
-    return args.progress == "on" or (args.progress == "auto" and sys.stderr.isatty())
+_progress = wants_progress
 
 
 def _cmd_simulate(args) -> int:

@@ -16,9 +16,11 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Callable
 
-__all__ = ["number", "positive_int", "nonneg_int", "positive_float", "nonneg_float"]
+__all__ = ["number", "positive_int", "nonneg_int", "positive_float", "nonneg_float",
+           "wants_progress"]
 
 
 def number(kind: type, check: Callable[[float], bool], what: str, *, name: str | None = None):
@@ -55,3 +57,16 @@ def nonneg_float(name: str = "number", *, unit: str = " (seconds)"):
     """A finite number ≥ 0."""
     return number(float, lambda v: math.isfinite(v) and v >= 0,
                   f"a non-negative number{unit}", name=name)
+
+
+def wants_progress(args) -> bool:
+    """``--progress on|off|auto`` (auto: when stderr is a terminal); absent counts as auto.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> wants_progress(SimpleNamespace(progress="on")), wants_progress(SimpleNamespace(progress="off"))
+    (True, False)
+    """
+    mode = getattr(args, "progress", "auto")
+    return mode == "on" or (mode == "auto" and sys.stderr.isatty())

@@ -53,6 +53,7 @@ import numpy as np
 from ..design.errors import ScenarioError
 from ..design.params import PhysicalParams
 from ..design.scenario import BUILTIN_SCENARIOS, Scenario
+from .cliargs import wants_progress
 from .metrics import UNITS, MetricOptions
 from .sensitivity import check_batchable, evaluate_in_batches
 
@@ -452,10 +453,8 @@ def cmd_montecarlo(args) -> int:
     Bad input raises :class:`~dsclab.design.errors.ScenarioError` (``main``
     reports it in one line with status 2).
     """
-    import sys
     scenario = Scenario.load(args.scenario)
-    progress = {"on": True, "off": False}.get(getattr(args, "progress", "auto"),
-                                              sys.stderr.isatty())
+    progress = wants_progress(args)
     t0 = getattr(args, "t0", MetricOptions().t0)
     if not t0 < scenario.simulation.duration:
         raise ScenarioError("--t0", f"less than the scenario's duration "

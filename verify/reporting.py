@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ..design.scenario import BUILTIN_SCENARIOS, Scenario
+from .cliargs import wants_progress
 
 __all__ = ["SOURCE", "FORMATS", "ReportError", "ReportResult", "report_source", "notebook_for",
            "execute_notebook", "build_report", "parse_formats", "add_report_parser",
@@ -372,8 +373,7 @@ def cmd_report(args) -> int:
     A bad scenario raises :class:`~dsclab.design.errors.ScenarioError` (``main``
     reports it with status 2); a failing cell prints one line and returns 1.
     """
-    progress = {"on": True, "off": False}.get(getattr(args, "progress", "auto"),
-                                              sys.stderr.isatty())
+    progress = wants_progress(args)
     try:
         result = build_report(args.scenario, args.out, formats=args.format, progress=progress)
     except ReportError as exc:

@@ -69,7 +69,6 @@ from __future__ import annotations
 import json
 import math
 import time
-import tomllib
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -81,9 +80,9 @@ import numpy as np
 from ..design.errors import ScenarioError
 from ..design.functions import N_P, N_X
 from ..design.params import Gains, PhysicalParams
-from ..design.scenario import BUILTIN_SCENARIOS, Scenario
-from .batch import BatchRunner, _chunk_metrics_fn, default_workers
-from .compile import compiled
+from ..design.scenario import BUILTIN_SCENARIOS, Scenario, read_toml
+from .cliargs import wants_progress
+from .batch import BatchRunner, compiled_chunk, default_workers
 from .errors import DivergenceError
 from .metrics import _A, METRICS, N_ACC, SMOOTH_METRICS, UNITS, MetricOptions
 
@@ -146,14 +145,9 @@ def metric_expressions(a, span, metrics: Sequence[str] = SMOOTH_METRICS):
     return ca.vertcat(*out) if not isinstance(a, np.ndarray) else np.array(out, dtype=float)
 
 
-@lru_cache(maxsize=4)
 def _adjoint_chunk(schedule, controller, K: int) -> ca.Function:
     """The batch runner's chunk compiled with its reverse derivatives for 1 and 4 directions."""
-    fn = _chunk_metrics_fn(schedule, controller, K)
-    kind = "" if controller is None or controller.kind == "dsc" else f"_{controller.kind}"
-    lib = compiled([fn, fn.reverse(1), fn.reverse(ADJOINT_BLOCK)],
-                   tag=f"chunk_metrics{K}_adj{ADJOINT_BLOCK}{kind}")
-    return lib["chunk_metrics"]
+    return compiled_chunk(schedule, controller, K, adjoints=(1, ADJOINT_BLOCK))
 
 
 @lru_cache(maxsize=8)
@@ -589,16 +583,7 @@ class Ranges:
     def load(cls, path: str | Path | None = None) -> "Ranges":
         """Read a ranges TOML file (``None`` or ``"default"``: :data:`DEFAULT_RANGES`)."""
         path = DEFAULT_RANGES if path is None or str(path) == "default" else Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ScenarioError(str(path), "a readable ranges file",
-                                detail=exc.strerror or str(exc)) from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(str(path), "valid TOML", detail=str(exc)) from None
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_toml(path, what="a readable ranges file"), source=str(path))
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -983,10 +968,8 @@ def cmd_sensitivity(args) -> int:
     prints it in one line, status 2); a diverged run raises
     :class:`~dsclab.verify.errors.DivergenceError` (status 1).
     """
-    import sys
     scenario = Scenario.load(args.scenario)
-    progress = {"on": True, "off": False}.get(getattr(args, "progress", "auto"),
-                                              sys.stderr.isatty())
+    progress = wants_progress(args)
     t0 = getattr(args, "t0", MetricOptions().t0)
     if not t0 < scenario.simulation.duration:
         raise ScenarioError("--t0", f"less than the scenario's duration "

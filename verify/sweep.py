@@ -75,7 +75,7 @@ import numpy as np
 from ..design.errors import ScenarioError
 from ..design.params import Gains, PhysicalParams
 from ..design.scenario import BUILTIN_SCENARIOS, Scenario
-from .cliargs import nonneg_float, positive_float, positive_int
+from .cliargs import nonneg_float, positive_float, positive_int, wants_progress
 from .metrics import METRICS, UNITS, MetricOptions
 
 __all__ = ["SweepError", "DaskMissingError", "SchedulerError", "PARAMETERS", "KEY_METRICS",
@@ -1575,8 +1575,7 @@ def cmd_sweep(args) -> int:
     missing dask); an unreachable scheduler returns 1; an interrupt 130 (the
     rows written so far are kept: finish with ``--resume``).
     """
-    progress = {"on": True, "off": False}.get(getattr(args, "progress", "auto"),
-                                              sys.stderr.isatty())
+    progress = wants_progress(args)
     try:
         scenario = Scenario.load(args.scenario)
         if getattr(args, "noise", None) is not None:
