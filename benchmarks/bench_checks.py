@@ -48,7 +48,7 @@ def simplifier_comparison(reps: int) -> list[tuple[str, float, float]]:
     import sympy as sp
 
     from dsclab.symbolic import checking
-    from dsclab.verify.checks import registry
+    from dsclab.verify.studies.checks import registry
 
     reg = registry()
     staged = checking.is_zero

@@ -95,8 +95,8 @@ def main(argv=None) -> int:
     from dsclab.design import Scenario
     from dsclab.design.codegen import render, write
     from dsclab.design.discrete import controller_step_function
-    from dsclab.verify.cbuild import build
-    from dsclab.verify.compile import find_compiler
+    from dsclab.verify.sim.cbuild import build
+    from dsclab.design.compile import find_compiler
 
     cc = find_compiler()
     if cc is None:

@@ -68,8 +68,8 @@ from scipy.integrate import solve_ivp  # noqa: E402
 
 from dsclab.design.functions import N_X, X_LAYOUT, closed_loop_function  # noqa: E402
 from dsclab.design.scenario import Scenario  # noqa: E402
-from dsclab.verify.rollout import Rollout  # noqa: E402
-from dsclab.verify.simulation import (X_NAMES, initial_state, parameter_vector,  # noqa: E402
+from dsclab.verify.sim.rollout import Rollout  # noqa: E402
+from dsclab.verify.sim.simulation import (X_NAMES, initial_state, parameter_vector,  # noqa: E402
                                     simulate)
 
 DURATION = 60.0
@@ -526,7 +526,7 @@ def main() -> int:
         f"max |dS1| vs simulate() = {dS1:.2e}; simulate() warm {base_t:.4f} s -> "
         f"ratio {pc_med / base_t:.0f}x")
     from dsclab.design.functions import backstepping_function, controller_function
-    from dsclab.verify.cbuild import CompilerMissing, ns_per_call
+    from dsclab.verify.sim.cbuild import CompilerMissing, ns_per_call
     X0 = initial_state(scen)
     ref0 = np.r_[X0[7:10], scen.reference.evaluate(1.0)]
     common = [X0[0:3], X0[3:5] + 0.1, X0[5:7] + 0.1, ref0, X0[10:18], scen.gains.vector()]

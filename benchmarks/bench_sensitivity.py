@@ -5,7 +5,7 @@ On the paper scenario (60 s at dt = 1 ms, with its disturbance), warm (everythin
 and compiled before timing), median of repeated calls:
 
 1. one rollout: the batch runner's compiled ``run`` (the metrics accumulator only);
-2. the full gradient of :func:`dsclab.verify.sensitivity.local_sensitivity`: all 8 smooth
+2. the full gradient of :func:`dsclab.verify.studies.sensitivity.local_sensitivity`: all 8 smooth
    metrics w.r.t. all 40 entries of q = (physical, gains, dt) — the 8 × 17 gain
    Jacobian and the physical parameters for free — by reverse-mode AD: two adjoint
    sweeps of 4 directions, in parallel threads;
@@ -52,9 +52,9 @@ def main(argv=None) -> int:
     import numpy as np
 
     from dsclab.design.scenario import Scenario
-    from dsclab.verify.batch import BatchRunner, default_workers
-    from dsclab.verify.metrics import SMOOTH_METRICS, MetricOptions
-    from dsclab.verify.sensitivity import _jacobian, _prepared
+    from dsclab.verify.sim.batch import BatchRunner, default_workers
+    from dsclab.verify.sim.metrics import SMOOTH_METRICS, MetricOptions
+    from dsclab.verify.studies.sensitivity import _jacobian, _prepared
 
     workers = default_workers() if args.workers is None else args.workers
     scenario = Scenario.load("paper")

@@ -66,10 +66,10 @@ def main() -> int:
     import numpy as np
 
     from dsclab.design.scenario import Scenario
-    from dsclab.verify.batch import BatchRunner, default_workers
-    from dsclab.verify.metrics import METRICS, trace_metrics
-    from dsclab.verify.simulation import simulate
-    from dsclab.verify.sweep import SweepSpec, run_sweep, sweep_runs
+    from dsclab.verify.sim.batch import BatchRunner, default_workers
+    from dsclab.verify.sim.metrics import METRICS, trace_metrics
+    from dsclab.verify.sim.simulation import simulate
+    from dsclab.verify.studies.sweep import SweepSpec, run_sweep, sweep_runs
 
     workers = args.workers or default_workers()
     base = Scenario.load("paper")

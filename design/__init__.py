@@ -2,7 +2,9 @@
 
 Value types (:class:`PhysicalParams`, :class:`Gains`, :class:`Scenario`) and
 CasADi Functions of the plant, the controller and the closed loop, all
-translated from the symbolic source by :mod:`dsclab.design.translate`.
+translated from the symbolic source by :mod:`dsclab.design.translate`, compiled with
+the system C compiler by :mod:`dsclab.design.compile` (a content-addressed cache), and
+written out as C by :mod:`dsclab.design.codegen`.
 
 Examples
 --------

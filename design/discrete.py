@@ -203,7 +203,7 @@ def controller_info_function(*, discretization: str, gains: Sequence[float] | No
 def sampled_step_function(schedule: Schedule, step: ca.Function) -> ca.Function:
     """One sample period of the sampled-data closed loop: ``(X[18], q[40], e[3]) -> (X_next, Y)``.
 
-    Same layout as :func:`dsclab.verify.rollout.rk4_step` (``q = (phys,
+    Same layout as :func:`dsclab.verify.sim.rollout.rk4_step` (``q = (phys,
     gains, h)``, ``e = (t, τ_d1, τ_d2)``, ``Y`` at ``t``), so the simulator
     runs it unchanged.  At ``t`` the controller ``step`` (a runtime-gains
     :func:`controller_step_function`, or a loaded library with the same

@@ -8,7 +8,7 @@ True
 
 from __future__ import annotations
 
-__all__ = ["ScenarioError"]
+__all__ = ["ScenarioError", "DsclabWarning", "CompilerWarning"]
 
 
 class ScenarioError(ValueError):
@@ -32,3 +32,11 @@ class ScenarioError(ValueError):
         if detail:
             msg += f" ({detail})"
         super().__init__(msg)
+
+
+class DsclabWarning(UserWarning):
+    """Base class of dsclab's own warnings (turned into errors in the test suite)."""
+
+
+class CompilerWarning(DsclabWarning):
+    """No C compiler was found; CasADi's virtual machine is used instead."""

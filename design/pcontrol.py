@@ -3,8 +3,8 @@
 Three :class:`control.NonlinearIOSystem` blocks with named signals, whose
 update and output functions call the plant, controller and reference
 Functions of :mod:`dsclab.design.functions` compiled to C once (by
-:func:`dsclab.verify.compile.compiled`, imported when first needed so that
-``dsclab.design`` does not import ``dsclab.verify``):
+:func:`dsclab.design.compile.compiled`, imported when a system is first built, so
+that importing this module compiles nothing):
 
 ``robot`` (:func:`robot_system`)
     states ``x, y, theta, v1, v2, ia1, ia2`` (x1, x2, x3 of (6)-(8));
@@ -24,7 +24,7 @@ Functions of :mod:`dsclab.design.functions` compiled to C once (by
 outputs ``u1, u2, S11, S12, Sbar13``) and :func:`simulate_with_control` runs
 :func:`control.input_output_response` on it — an independent integrator
 (SciPy's ``solve_ivp``) for the same model as
-:func:`dsclab.verify.simulation.simulate`.
+:func:`dsclab.verify.sim.simulation.simulate`.
 
 ``controller="backstepping"`` puts the backstepping baseline
 (:func:`backstepping_controller_system`, block ``backstepping``, same
@@ -106,14 +106,14 @@ def _split_controller(f: ca.Function, kind: str) -> tuple[ca.Function, ca.Functi
 
 @lru_cache(maxsize=1)
 def _compiled_plant() -> _Fast:
-    from ..verify.compile import compiled  # lazily: design must not import verify at import
+    from .compile import compiled  # lazily: only when a system is built
 
     return _Fast(compiled([plant_function()], tag="pcontrol_plant")["plant"])
 
 
 @lru_cache(maxsize=8)
 def _compiled_controller(options: ControllerOptions) -> tuple[_Fast, _Fast]:
-    from ..verify.compile import compiled
+    from .compile import compiled
 
     kind = options.kind
     f = controller_function(options) if kind == "dsc" else backstepping_function(options)
@@ -123,7 +123,7 @@ def _compiled_controller(options: ControllerOptions) -> tuple[_Fast, _Fast]:
 
 @lru_cache(maxsize=8)
 def _compiled_reference(schedule: Schedule) -> tuple[_Fast, _Fast]:
-    from ..verify.compile import compiled
+    from .compile import compiled
 
     lib = compiled([reference_function(schedule), reference_derivatives(schedule)],
                    tag="pcontrol_ref")

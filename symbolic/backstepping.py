@@ -24,7 +24,7 @@ D_s := ∂e/∂a · D_a + ∂e/∂b · D_b + ..., and every input gets its rate:
 
 The chain stays a chain (nothing is expanded), so it can be translated to
 CasADi like the DSC chain and counted like it (Remark 3,
-:mod:`dsclab.verify.complexity`).
+:mod:`dsclab.verify.studies.complexity`).
 
 Examples
 --------

@@ -151,7 +151,7 @@ class CheckResult:
 
 
 #: Every registered check, by id (filled when the check modules are imported;
-#: :func:`dsclab.verify.checks.registry` imports them all).
+#: :func:`dsclab.verify.studies.checks.registry` imports them all).
 REGISTRY: dict[str, CheckSpec] = {}
 
 

@@ -12,14 +12,25 @@ import pytest
 
 PACKAGES = ("dsclab.symbolic", "dsclab.design", "dsclab.verify")
 
+#: Not modules to import: the report's notebook source runs the whole derivation when executed.
+NOT_MODULES = ("dsclab.verify.report.derivation",)
+
 
 def _modules():
     names = []
     for pkg_name in PACKAGES:
         pkg = importlib.import_module(pkg_name)
         names.append(pkg_name)
-        names += [f"{pkg_name}.{m.name}" for m in pkgutil.iter_modules(pkg.__path__)]
+        names += [m.name for m in pkgutil.walk_packages(pkg.__path__, prefix=f"{pkg_name}.")
+                  if m.name not in NOT_MODULES]
     return names
+
+
+def test_the_walk_reaches_sub_packages():
+    """Sub-packages (dsclab.verify.sim, ...) and their modules are walked, the notebook source is not."""
+    names = _modules()
+    assert {"dsclab.verify.sim", "dsclab.verify.sim.rollout", "dsclab.verify.cli.sweep"} <= set(names)
+    assert not set(NOT_MODULES) & set(names)
 
 
 @pytest.mark.parametrize("name", _modules())

@@ -42,7 +42,8 @@ from typing import Callable
 from ..design.scenario import Scenario
 from .run import RunResult, run_simulation, write_json
 
-__all__ = ["PaperContext", "PaperResult", "PAPER_STEPS", "run_paper"]
+__all__ = ["PaperContext", "PaperResult", "PAPER_STEPS", "run_paper", "paper_sweep_step",
+           "paper_remark5_step", "paper_report_step"]
 
 
 @dataclass
@@ -64,7 +65,7 @@ def _step_simulate(ctx: PaperContext) -> None:
     for key, scen in runs:
         ctx.runs[key] = run_simulation(scen, ctx.out / key, progress=ctx.progress, figures=False)
         ctx.files.update({f"{key}/{k}": v for k, v in ctx.runs[key].files.items()})
-    from .figures import save_figures
+    from .report.figures import save_figures
     ctx.files.update(save_figures(ctx.runs["noise"].trace, ctx.out,
                                   other=ctx.runs["noise-free"].trace, other_label="noise-free",
                                   backstepping=ctx.runs["backstepping"].trace))
@@ -79,7 +80,7 @@ def _step_simulate(ctx: PaperContext) -> None:
 
 
 def _step_compare(ctx: PaperContext) -> None:
-    from .paper_data import compare
+    from .report.paper_data import compare
     texts, data = [], {}
     for key, run in ctx.runs.items():
         cmp = compare(run.trace, controller="backstepping" if key == "backstepping" else "dsc")
@@ -93,7 +94,7 @@ def _step_compare(ctx: PaperContext) -> None:
 
 
 def _step_check(ctx: PaperContext) -> None:
-    from .checks import run_checks
+    from .studies.checks import run_checks
     report = run_checks()
     (ctx.out / "checks.txt").write_text(report.to_table() + "\n", encoding="utf-8")
     (ctx.out / "checks.json").write_text(report.to_json() + "\n", encoding="utf-8")
@@ -109,7 +110,7 @@ def _step_check(ctx: PaperContext) -> None:
 
 
 def _step_complexity(ctx: PaperContext) -> None:
-    from .complexity import complexity
+    from .studies.complexity import complexity
     table = complexity()
     ctx.files.update({k: v for k, v in table.write(ctx.out).items()})
     ctx.lines.append("")
@@ -117,7 +118,7 @@ def _step_complexity(ctx: PaperContext) -> None:
 
 
 def _step_analyze(ctx: PaperContext) -> None:
-    from .analyze import analyze
+    from .studies.analyze import analyze
     result = analyze(ctx.scenario, out=ctx.out)
     for name in ("analysis.txt", "analysis.json", "filters.png"):
         ctx.files[name] = ctx.out / name
@@ -126,34 +127,77 @@ def _step_analyze(ctx: PaperContext) -> None:
 
 
 def _step_adaptation(ctx: PaperContext) -> None:
-    from .adaptation_study import adaptation_study
+    from .studies.adaptation import adaptation_study
     study = adaptation_study(ctx.scenario, progress=ctx.progress, out=ctx.out)
     ctx.files.update(study.files)
     ctx.lines.append("")
     ctx.lines += study.report().splitlines()
 
 
-def _step_sweep(ctx: PaperContext) -> None:
-    from .sweep import paper_sweep_step
-    paper_sweep_step(ctx)   # 17 gains × 5 log-spaced values in [g/2, 2g] = 85 runs
+def paper_sweep_step(ctx: PaperContext, *, points: int = 5, factor: float = 2.0) -> None:
+    """The ``dsclab paper`` step: each gain alone over [value/factor, value·factor] (log).
+
+    ``points`` values per gain (17 gains: 85 runs of the scenario's full horizon,
+    a few seconds), into ``ctx.out / "sweep"``; adds ``sweep/results.csv``,
+    ``sweep/meta.json``, ``sweep/plots/oat_overview.png`` and ``oat_panels.png`` to
+    ``ctx.files`` and a summary to ``ctx.lines``.
+    """
+    from .studies.sweep import SweepSpec, plot_sweep, run_sweep
+    scenario = ctx.scenario.with_controller(kind="dsc")
+    ctx.lines.append("")
+    opts = scenario.simulation
+    if opts.integrator != "rk4" or opts.discretization != "continuous":
+        ctx.lines.append("# gain sweep skipped: it needs simulation.integrator = 'rk4' and "
+                         "discretization = 'continuous'")
+        return
+    vary = [f"{name}=log:{v / factor!r}:{v * factor!r}:{points}"
+            for name, v in scenario.gains.to_dict().items()]
+    spec = SweepSpec.parse(vary)
+    result = run_sweep(scenario, spec, out=Path(ctx.out) / "sweep", force=True,
+                       progress=ctx.progress, plots=False)
+    plots = plot_sweep(spec, result.rows(), result.out / "plots", scenario=scenario,
+                       detail=False)
+    for p in (result.results, result.meta, *plots):
+        ctx.files[p.relative_to(ctx.out).as_posix()] = p
+    ctx.lines.append(f"# gain sweep: each gain alone from 1/{factor:g} to {factor:g} times its "
+                     f"value ({points} points, log-spaced): {result.n_runs} runs in "
+                     f"{result.seconds:.1f} s, {result.n_diverged} diverged")
+    ctx.lines += result.summary_lines()
 
 
 def _step_sensitivity(ctx: PaperContext) -> None:
-    from .sensitivity import local_sensitivity
+    from .studies.sensitivity import local_sensitivity
     local = local_sensitivity(ctx.scenario)
     ctx.files.update(local.save(ctx.out))
     ctx.lines.append("")
     ctx.lines += local.report().splitlines()
 
 
-def _step_remark5(ctx: PaperContext) -> None:
-    from .remark5 import paper_remark5_step
-    paper_remark5_step(ctx)
+def paper_remark5_step(ctx: PaperContext) -> None:
+    """The ``dsclab paper`` step: run the study into ``ctx.out`` (a ``PaperContext``).
+
+    Adds ``remark5.txt``, ``remark5.json``, ``remark5.png`` to ``ctx.files`` and
+    the report to ``ctx.lines``.
+    """
+    from .studies.remark5 import remark5_study
+    study = remark5_study(ctx.scenario, out=ctx.out, progress=ctx.progress)
+    ctx.files.update(study.files)
+    ctx.lines.append("")
+    ctx.lines += [ln for ln in study.report().splitlines() if not ln.startswith("  wrote ")]
 
 
-def _step_report(ctx: PaperContext) -> None:
-    from .reporting import paper_report_step
-    paper_report_step(ctx)
+def paper_report_step(ctx: PaperContext) -> None:
+    """The ``dsclab paper`` step: build the report into ``ctx.out`` (a ``PaperContext``).
+
+    Adds ``derivation.ipynb`` and ``derivation.html`` to ``ctx.files`` and a
+    line to ``ctx.lines``.
+    """
+    from .report.build import build_report
+    result = build_report(ctx.scenario, ctx.out, progress=ctx.progress)
+    ctx.files.update({p.name: p for p in result.files.values()})
+    ctx.lines.append("")
+    ctx.lines.append(f"# the derivation report ({result.seconds:.1f} s): "
+                     + ", ".join(p.name for p in result.files.values()))
 
 
 #: The main job, in order: (name, step).  Each step reads and extends the context.
@@ -164,10 +208,10 @@ PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("measure Remark 3 (complexity)", _step_complexity),
     ("Remark 6 adaptation study (600 s)", _step_adaptation),
     ("linearize about a straight line", _step_analyze),
-    ("one-at-a-time gain sweep (85 runs)", _step_sweep),
+    ("one-at-a-time gain sweep (85 runs)", paper_sweep_step),
     ("local sensitivity of every metric to every gain (AD)", _step_sensitivity),
-    ("Remark 5 by simulation (one-gain sweeps)", _step_remark5),
-    ("derivation report (notebook + HTML)", _step_report),
+    ("Remark 5 by simulation (one-gain sweeps)", paper_remark5_step),
+    ("derivation report (notebook + HTML)", paper_report_step),
 ]
 
 

@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..design.scenario import Scenario
-from .errors import DivergenceError
-from .simulation import simulate
-from .trace import Trace
+from .sim.errors import DivergenceError
+from .sim.simulation import simulate
+from .sim.trace import Trace
 
 __all__ = ["RunResult", "run_simulation", "write_json"]
 
@@ -85,6 +85,6 @@ def run_simulation(scenario: Scenario, out: str | Path, *, progress: bool = Fals
     files = {"trace": trace.save(out / "trace.npz"),
              "summary": write_json(out / "summary.json", summary)}
     if figures:
-        from .figures import save_figures
+        from .report.figures import save_figures
         files.update(save_figures(trace, out, other=other, other_label=other_label))
     return RunResult(trace, summary, files)

@@ -100,7 +100,7 @@ def test_sampled_step_holds_u_over_the_period():
     s = Scenario.load("paper-noise-free")
     f = sampled_step_function(s.reference, controller_step_function(discretization="euler"))
     from dsclab.design.initial import initial_state
-    from dsclab.verify.simulation import parameter_vector
+    from dsclab.verify.sim.simulation import parameter_vector
     X0 = initial_state(s)
     q = np.r_[parameter_vector(s), 1e-3]
     X1, Y0 = (_flat(v) for v in f(X0, q, [0.0, 0.0, 0.0]))

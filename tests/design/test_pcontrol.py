@@ -15,7 +15,7 @@ from dsclab.design.pcontrol import (DSC_OUTPUTS, DSC_STATES, REFERENCE_DERIVATIV
                                     dsc_system, reference_system, robot_system,
                                     simulate_with_control)
 from dsclab.design.scenario import Scenario
-from dsclab.verify.simulation import parameter_vector, simulate
+from dsclab.verify.sim.simulation import parameter_vector, simulate
 
 #: The issue's bound on |ΔS1| between the two integrators (measured: about 1.5e-9).
 S1_ATOL = 1e-4

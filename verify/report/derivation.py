@@ -42,7 +42,7 @@ import sympy as sp
 from dsclab.design import Scenario
 from dsclab.symbolic import signals as sg
 from dsclab.symbolic import symbols as sy
-from dsclab.verify.notebook import CheckLog, Note, Picture, Text, display, feature, show
+from dsclab.verify.report.notebook import CheckLog, Note, Picture, Text, display, feature, show
 
 scenario = Scenario.load(SCENARIO)
 checks = CheckLog()
@@ -498,8 +498,8 @@ checks.run("section4-units", "section4-kt")
 
 # %%
 from dsclab.verify import DivergenceError, simulate
-from dsclab.verify.figures import fig2, fig3
-from dsclab.verify.paper_data import compare
+from dsclab.verify.report.figures import fig2, fig3
+from dsclab.verify.report.paper_data import compare
 
 
 def run(s):
@@ -559,8 +559,8 @@ else:
 # CasADi instructions, lines of generated C and the time per call of that C.
 
 # %%
-if feature("dsclab.verify.complexity") and have_backstepping:
-    from dsclab.verify.complexity import complexity
+if feature("dsclab.verify.studies.complexity") and have_backstepping:
+    from dsclab.verify.studies.complexity import complexity
 
     table = complexity(timing=True, calls=20_000)
     display(Text(table.to_text()),
@@ -577,8 +577,8 @@ else:
 # three adaptation schemes of Remark 6 keep the estimates bounded differently.
 
 # %%
-if feature("dsclab.verify.adaptation_study"):
-    from dsclab.verify.adaptation_study import adaptation_study
+if feature("dsclab.verify.studies.adaptation"):
+    from dsclab.verify.studies.adaptation import adaptation_study
 
     study = adaptation_study(dsc_scenario, duration=600.0)
     display(Text(study.report()),
@@ -594,9 +594,9 @@ else:
 # %%
 import importlib
 
-# the contract for a future dsclab.verify.sensitivity: report_summary(scenario) -> str
-sensitivity = (importlib.import_module("dsclab.verify.sensitivity")
-               if feature("dsclab.verify.sensitivity") else None)
+# the contract for a future dsclab.verify.studies.sensitivity: report_summary(scenario) -> str
+sensitivity = (importlib.import_module("dsclab.verify.studies.sensitivity")
+               if feature("dsclab.verify.studies.sensitivity") else None)
 if hasattr(sensitivity, "report_summary"):
     display(Text(sensitivity.report_summary(scenario)))
 else:

@@ -1,0 +1,101 @@
+"""The ``dsclab`` command line: one module per subcommand, each an ``add_parser(sub)`` and a ``run(args)``.
+
+Every bad input (unknown option, malformed value, invalid scenario file) is
+reported in one line naming the option or field, with exit status 2 and no
+traceback.  A run that diverges exits with status 1 and says when, which
+signal and what to try.  A subcommand's parser is ``dsclab.verify.cli.NAME``,
+its library function is in ``dsclab.verify.studies`` / ``.report`` / ``.paper``
+/ ``.run``, and its tests are ``tests/verify/cli/test_NAME.py`` beside those of
+the library module.
+
+Examples
+--------
+>>> main(["--version"])  # doctest: +ELLIPSIS
+dsclab ...
+0
+>>> COMMANDS[:3]
+('simulate', 'paper', 'check')
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from importlib import metadata
+from typing import Sequence
+
+from ...design.errors import ScenarioError
+from ..sim.errors import DivergenceError
+from .args import Parser
+
+__all__ = ["main", "build_parser", "COMMANDS"]
+
+#: The subcommands, in the order ``dsclab --help`` lists them; each is the module of that name.
+COMMANDS = ("simulate", "paper", "check", "codegen", "analyze", "complexity", "report", "sweep",
+            "sensitivity", "montecarlo")
+
+_EPILOG = """\
+examples:
+  dsclab paper --out out/paper            reproduce Section IV (Fig. 2, Fig. 3) of the paper
+  dsclab simulate --noise off --out out/run
+  dsclab simulate --scenario my_robot.toml --integrator cvodes --out out/mine
+  dsclab simulate --controller backstepping --out out/bs
+  dsclab check                            machine-check every step of the derivation
+  dsclab check --only eq36 remark4 --format json
+  dsclab codegen --out out/c --harness --with-plant && make -C out/c
+  dsclab simulate --noise off --controller-lib out/c/libdsc.so --out out/c-run
+  dsclab complexity --out out/complexity  Remark 3: DSC vs backstepping, measured
+  dsclab analyze --out out/analysis       poles and damping about a straight line
+  dsclab report --out out/report          the derivation as a notebook and an HTML page
+  dsclab sweep --vary k1=1:5:9 --vary tau2=log:0.002:0.05:7 --out out/sweep
+  dsclab sweep --vary k1=log:1.5:6:10 --vary k2=log:1.5:6:10 --grid --seeds 3
+  dsclab sweep ... --resume               finish a killed sweep (same options)
+  dsclab sensitivity --method local       d ln J / d ln p for every gain (reverse-mode AD)
+  dsclab sensitivity --method sobol --n 64
+  dsclab montecarlo --n 200 --spread 20%  robustness to the physical parameters
+  dsclab simulate --help                  options of one command
+"""
+
+
+def _command(name: str):
+    return importlib.import_module(f"{__name__}.{name}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``dsclab`` (see the epilog for the subcommands)."""
+    parser = Parser(
+        prog="dsclab",
+        description="dsclab: design, check, simulate and generate code for the adaptive "
+                    "dynamic-surface controller of Park, Yoo, Park & Choi (2010) for "
+                    "electrically driven nonholonomic mobile robots.",
+        epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
+
+    for name in COMMANDS:
+        _command(name).add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``dsclab`` console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.version:
+        print(f"dsclab {metadata.version('dsclab')}")
+        return 0
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return _command(args.command).run(args)
+    except ScenarioError as exc:
+        print(f"dsclab {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except DivergenceError as exc:
+        print(f"dsclab {args.command}: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"dsclab {args.command}: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,89 @@
+"""What the ``dsclab`` subcommands share: the one-line-error parser, the run options, argument types.
+
+Each returns an ``argparse`` type whose error is one line, ``expected WHAT, got 'TEXT'``.
+
+Examples
+--------
+>>> positive_int("n")("3")
+3
+>>> positive_float("dt")("-1")
+Traceback (most recent call last):
+...
+argparse.ArgumentTypeError: expected a positive number (seconds), got '-1'
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from typing import Callable
+
+__all__ = ["Parser", "add_run_options", "number", "positive_int", "nonneg_int", "positive_float",
+           "nonneg_float", "wants_progress"]
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2) instead of usage dumps."""
+
+    def error(self, message: str):  # noqa: D401 (argparse API)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def add_run_options(p: argparse.ArgumentParser) -> None:
+    """``--scenario`` and ``--progress``, as the commands that run a scenario spell them."""
+    from ...design.scenario import BUILTIN_SCENARIOS
+    p.add_argument("--scenario", default="paper", metavar="paper|FILE.toml",
+                   help="built-in scenario (%s) or a scenario TOML file (default: paper)"
+                        % ", ".join(BUILTIN_SCENARIOS))
+    p.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
+                   help="progress bar on stderr (default: auto = when stderr is a terminal)")
+
+
+def number(kind: type, check: Callable[[float], bool], what: str, *, name: str | None = None):
+    """An argparse type: ``kind(text)`` that passes ``check``, else ``expected {what}``."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not check(value):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+    parse.__name__ = name or what
+    return parse
+
+
+def positive_int(name: str = "integer"):
+    """An integer ≥ 1."""
+    return number(int, lambda v: v >= 1, "a positive integer", name=name)
+
+
+def nonneg_int(name: str = "integer"):
+    """An integer ≥ 0 (e.g. a seed)."""
+    return number(int, lambda v: v >= 0, "a non-negative integer", name=name)
+
+
+def positive_float(name: str = "number", *, unit: str = " (seconds)"):
+    """A finite number > 0."""
+    return number(float, lambda v: math.isfinite(v) and v > 0,
+                  f"a positive number{unit}", name=name)
+
+
+def nonneg_float(name: str = "number", *, unit: str = " (seconds)"):
+    """A finite number ≥ 0."""
+    return number(float, lambda v: math.isfinite(v) and v >= 0,
+                  f"a non-negative number{unit}", name=name)
+
+
+def wants_progress(args) -> bool:
+    """``--progress on|off|auto`` (auto: when stderr is a terminal); absent counts as auto.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> wants_progress(SimpleNamespace(progress="on")), wants_progress(SimpleNamespace(progress="off"))
+    (True, False)
+    """
+    mode = getattr(args, "progress", "auto")
+    return mode == "on" or (mode == "auto" and sys.stderr.isatty())

@@ -1,0 +1,41 @@
+"""``dsclab paper``: the main job, the reproduction of the paper's Section IV.
+
+Examples
+--------
+>>> p = argparse.ArgumentParser(); sub = p.add_subparsers(dest="command")
+>>> str(add_parser(sub).parse_args([]).out)
+'out/paper'
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ...design.scenario import Scenario
+from .args import add_run_options, wants_progress
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    """Add this subcommand to the subparsers ``sub`` of ``dsclab``; returns its parser."""
+    pap = sub.add_parser(
+        "paper", help="reproduce the paper's Section IV (the main job)",
+        description="Run the paper's scenario with and without disturbance, draw Fig. 2 and "
+                    "Fig. 3 next to the digitized paper curves and write a comparison "
+                    "(rms difference per panel).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    add_run_options(pap)
+    pap.add_argument("--out", type=Path, default=Path("out/paper"), metavar="DIR",
+                     help="output directory")
+    return pap
+
+
+def run(args) -> int:
+    """Run the subcommand for parsed ``args``; returns the exit status."""
+    from ..paper import run_paper
+    scenario = Scenario.load(args.scenario)
+    result = run_paper(scenario, args.out, progress=wants_progress(args))
+    print(result.report())
+    return 0

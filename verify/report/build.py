@@ -1,0 +1,324 @@
+"""``dsclab report``: the derivation as an executed notebook and a self-contained HTML page.
+
+The notebook's source is the jupytext (percent-format) script
+``verify/report/derivation.py``, shipped as package data: plain text in the
+repository, reviewable in a diff and runnable as ``python derivation.py``.
+:func:`build_report`
+
+1. validates the scenario (:meth:`Scenario.load`, or a :class:`Scenario`
+   object, written to a temporary TOML file),
+2. reads the script with jupytext and injects, after the cell tagged
+   ``parameters``, a cell tagged ``injected-parameters`` that sets
+   ``SCENARIO = '<name or path>'`` (a ``repr``'d string literal; nothing the
+   user typed is ever evaluated),
+3. executes it with nbclient on a fresh kernel of *this* interpreter
+   (``sys.executable -m ipykernel_launcher``, through a kernelspec in a
+   temporary directory, with a temporary ``IPYTHONDIR``),
+4. writes ``DIR/derivation.ipynb`` and/or ``DIR/derivation.html``
+   (:func:`~dsclab.verify.report.html_page.render_html`).
+
+Examples
+--------
+>>> src = report_source()
+>>> '# %% tags=["parameters"]' in src and 'SCENARIO = "paper"' in src
+True
+>>> nb = notebook_for("paper-noise-free")
+>>> [c.source for c in nb.cells if 'injected-parameters' in c.metadata.get('tags', [])]
+["SCENARIO = 'paper-noise-free'"]
+>>> parse_formats("html,ipynb")
+('ipynb', 'html')
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Sequence
+
+from ...design.scenario import BUILTIN_SCENARIOS, Scenario
+
+__all__ = ["SOURCE", "FORMATS", "ReportError", "ReportResult", "report_source", "notebook_for",
+           "execute_notebook", "build_report", "parse_formats", "KERNEL_NAME"]
+
+#: The notebook's jupytext source, relative to this package.
+SOURCE = Path(__file__).parent / "derivation.py"
+#: Output formats of :func:`build_report`, in the order they are written.
+FORMATS = ("ipynb", "html")
+#: Name of the temporary kernelspec that runs ``sys.executable``.
+KERNEL_NAME = "dsclab-python"
+#: Per-cell time limit of the execution (s).
+CELL_TIMEOUT = 900
+
+
+class ReportError(RuntimeError):
+    """The report could not be built (a cell failed, or a bad option)."""
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """What :func:`build_report` wrote.
+
+    Attributes
+    ----------
+    files : dict
+        Format (``"ipynb"``, ``"html"``) → path written.
+    seconds : float
+        Wall time of the whole build (validation, execution, rendering).
+    execute_seconds : float
+        Wall time of the notebook's execution alone.
+    verdicts : dict
+        Check id → verdict, as shown in the report.
+    scenario : str
+        The scenario's name.
+
+    Examples
+    --------
+    >>> r = ReportResult({'html': Path('x/derivation.html')}, 1.5, 1.0, {'eq6': 'holds'}, 'paper')
+    >>> print(r.report())
+    dsclab report: scenario 'paper', 1 checks (1 holds), built in 1.5 s (execution 1.0 s)
+      x/derivation.html
+    """
+
+    files: dict[str, Path]
+    seconds: float
+    execute_seconds: float
+    verdicts: dict[str, str] = field(default_factory=dict)
+    scenario: str = ""
+
+    def report(self) -> str:
+        """A few lines for the terminal: what was built, how long it took, where."""
+        counts: dict[str, int] = {}
+        for v in self.verdicts.values():
+            counts[v] = counts.get(v, 0) + 1
+        head = (f"dsclab report: scenario {self.scenario!r}, {len(self.verdicts)} checks ("
+                + ", ".join(f"{n} {v}" for v, n in counts.items())
+                + f"), built in {self.seconds:.1f} s (execution {self.execute_seconds:.1f} s)")
+        return "\n".join([head] + [f"  {p}" for p in self.files.values()])
+
+
+def report_source() -> str:
+    """The text of the notebook's jupytext source (``verify/report/derivation.py``)."""
+    return SOURCE.read_text(encoding="utf-8")
+
+
+def parse_formats(text: str | Sequence[str]) -> tuple[str, ...]:
+    """Validate a comma-separated list (or sequence) of formats; returns them in :data:`FORMATS` order.
+
+    Examples
+    --------
+    >>> parse_formats(["html"])
+    ('html',)
+    >>> parse_formats("pdf")
+    Traceback (most recent call last):
+    ...
+    ValueError: expected a comma-separated list of ipynb, html, got 'pdf'
+    """
+    items = [t.strip() for t in (text.split(",") if isinstance(text, str) else text)]
+    items = [t for t in items if t]
+    bad = [t for t in items if t not in FORMATS]
+    if bad or not items:
+        shown = text if isinstance(text, str) else ",".join(text)
+        raise ValueError(f"expected a comma-separated list of {', '.join(FORMATS)}, got {shown!r}")
+    return tuple(f for f in FORMATS if f in items)
+
+
+def notebook_for(scenario_arg: str):
+    """The report notebook (``nbformat`` node) with ``SCENARIO = repr(scenario_arg)`` injected.
+
+    ``scenario_arg`` is a built-in scenario name or the path of a scenario file;
+    it is only ever written as a string literal.
+
+    Examples
+    --------
+    >>> nb = notebook_for('paper')
+    >>> tags = [c.metadata.get('tags', []) for c in nb.cells]
+    >>> tags.index(['injected-parameters']) == tags.index(['parameters']) + 1
+    True
+    """
+    import jupytext
+    import nbformat
+
+    nb = jupytext.reads(report_source(), fmt="py:percent")
+    params = [i for i, c in enumerate(nb.cells) if "parameters" in c.metadata.get("tags", [])]
+    if len(params) != 1:
+        raise ReportError(f"{SOURCE.name}: expected one cell tagged 'parameters', found "
+                          f"{len(params)}")
+    cell = nbformat.v4.new_code_cell(f"SCENARIO = {str(scenario_arg)!r}",
+                                     metadata={"tags": ["injected-parameters"]})
+    nb.cells.insert(params[0] + 1, cell)
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3 (ipykernel)",
+                                 "language": "python"}
+    nb.metadata["language_info"] = {"name": "python"}
+    nb.metadata.pop("jupytext", None)
+    return nb
+
+
+def _kernelspec_dir(root: Path) -> Path:
+    kdir = root / "kernels" / KERNEL_NAME
+    kdir.mkdir(parents=True)
+    spec = {"argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+            "display_name": f"dsclab ({platform.python_implementation()} "
+                            f"{platform.python_version()})",
+            "language": "python", "metadata": {"debugger": False}}
+    (kdir / "kernel.json").write_text(json.dumps(spec), encoding="utf-8")
+    return kdir.parent
+
+
+def _progress_hook(nb, stream):
+    total = sum(1 for c in nb.cells if c.cell_type == "code")
+    seen = {"n": 0, "t": time.perf_counter()}
+
+    def on_cell_start(cell, cell_index):
+        if cell.cell_type != "code":
+            return
+        seen["n"] += 1
+        first = next((ln for ln in cell.source.splitlines() if ln.strip()), "")
+        print(f"  report: cell {seen['n']}/{total} ({time.perf_counter() - seen['t']:.0f} s) "
+              f"{first[:60]}", file=stream, flush=True)
+    return on_cell_start
+
+
+def execute_notebook(nb, *, cwd: str | Path | None = None, timeout: int = CELL_TIMEOUT,
+                     progress: bool = False):
+    """Execute ``nb`` in place on a fresh kernel of ``sys.executable``; returns ``nb``.
+
+    Raises
+    ------
+    ReportError
+        When a cell raises (the message names the cell and the error); the
+        outputs up to the failing cell stay in ``nb``.
+    """
+    from jupyter_client.kernelspec import KernelSpecManager
+    from jupyter_client.manager import AsyncKernelManager
+    from nbclient import NotebookClient
+    from nbclient.exceptions import CellExecutionError
+
+    with tempfile.TemporaryDirectory(prefix="dsclab-kernel-") as tmp:
+        ksm = KernelSpecManager(kernel_dirs=[str(_kernelspec_dir(Path(tmp)))])
+        # ipc sockets in the temporary directory: no TCP port is opened
+        km = AsyncKernelManager(kernel_name=KERNEL_NAME, kernel_spec_manager=ksm,
+                                transport="ipc", ip=str(Path(tmp) / "kernel"),
+                                connection_file=str(Path(tmp) / "kernel.json"))
+        env = dict(os.environ, IPYTHONDIR=str(Path(tmp) / "ipython"), MPLBACKEND="Agg",
+                   PYDEVD_DISABLE_FILE_VALIDATION="1")
+        client = NotebookClient(nb, km=km, timeout=timeout, allow_errors=False,
+                                kernel_name=KERNEL_NAME, record_timing=True,
+                                resources={"metadata": {"path": str(cwd or tmp)}})
+        if progress:
+            client.on_cell_start = _progress_hook(nb, sys.stderr)
+        try:
+            client.execute(env=env, cleanup_kc=True)
+        except CellExecutionError as exc:
+            text = str(exc).strip().splitlines()
+            raise ReportError("a cell of the report failed: "
+                              + (text[-1] if text else type(exc).__name__)) from exc
+    return nb
+
+
+def _verdicts(nb) -> dict[str, str]:
+    from .notebook import CHECK_MIME
+    out = {}
+    for cell in nb.cells:
+        for o in cell.get("outputs", []):
+            rec = o.get("data", {}).get(CHECK_MIME)
+            if rec:
+                out[str(rec["id"])] = str(rec["verdict"])
+    return out
+
+
+def _scenario_arg(scenario: str | Path | Scenario, tmp: Path) -> tuple[str, str]:
+    """(value of SCENARIO, scenario name), validated; a Scenario object is written to ``tmp``."""
+    if isinstance(scenario, Scenario):
+        if scenario.name in BUILTIN_SCENARIOS and Scenario.load(scenario.name) == scenario:
+            return scenario.name, scenario.name
+        path = tmp / "scenario.toml"
+        scenario.to_toml(path)
+        Scenario.load(path)  # the file must read back
+        return str(path), scenario.name
+    loaded = Scenario.load(scenario)           # raises ScenarioError for a bad name or file
+    if str(scenario) in BUILTIN_SCENARIOS:
+        return str(scenario), loaded.name
+    return str(Path(scenario).resolve()), loaded.name
+
+
+def build_report(scenario: str | Path | Scenario = "paper", out: str | Path = "out/report", *,
+                 formats: Sequence[str] | str = FORMATS, progress: bool = False,
+                 timeout: int = CELL_TIMEOUT) -> ReportResult:
+    """Execute the derivation notebook for ``scenario`` and write it to ``out``.
+
+    Parameters
+    ----------
+    scenario
+        A built-in scenario name (``"paper"``, ``"paper-noise-free"``), the
+        path of a scenario TOML file, or a :class:`Scenario`.
+    out
+        Output directory (created): ``derivation.ipynb``, ``derivation.html``.
+    formats
+        Which files to write (:data:`FORMATS`; a list or ``"ipynb,html"``).
+    progress
+        Name each cell on stderr as it starts.
+    timeout
+        Per-cell time limit (s).
+
+    Returns
+    -------
+    ReportResult
+
+    Raises
+    ------
+    dsclab.design.errors.ScenarioError
+        For an invalid scenario (before anything runs).
+    ReportError
+        When a cell fails (the partly executed notebook is still written as
+        ``derivation.ipynb`` when that format is requested) or the HTML cannot
+        be rendered.
+    """
+    import nbformat
+
+    from .html_page import ReportRenderError, external_references, render_html
+
+    t0 = time.perf_counter()
+    formats = parse_formats(formats)
+    out = Path(out)
+    with tempfile.TemporaryDirectory(prefix="dsclab-report-") as tmp:
+        arg, name = _scenario_arg(scenario, Path(tmp))
+        nb = notebook_for(arg)
+        nb.metadata["dsclab"] = {"scenario": name, "dsclab": metadata.version("dsclab"),
+                                 "python": platform.python_version()}
+        out.mkdir(parents=True, exist_ok=True)
+        files: dict[str, Path] = {}
+        t_exec = time.perf_counter()
+        try:
+            execute_notebook(nb, cwd=tmp, timeout=timeout, progress=progress)
+        except ReportError:
+            if "ipynb" in formats:
+                nbformat.write(nb, out / "derivation.ipynb")
+            raise
+        execute_seconds = time.perf_counter() - t_exec
+    if "ipynb" in formats:
+        files["ipynb"] = out / "derivation.ipynb"
+        nbformat.write(nb, files["ipynb"])
+    if "html" in formats:
+        try:
+            page = render_html(nb)
+        except ReportRenderError as exc:
+            raise ReportError(f"derivation.html: {exc}") from exc
+        remote = external_references(page)
+        if remote:  # the page must display without a network
+            raise ReportError(f"derivation.html would load {remote[0][2]!r} "
+                              f"(<{remote[0][0]} {remote[0][1]}>)")
+        files["html"] = out / "derivation.html"
+        files["html"].write_text(page, encoding="utf-8")
+    return ReportResult(files, time.perf_counter() - t0, execute_seconds, _verdicts(nb), name)
+
+
+# --------------------------------------------------------------------------------------
+# command line and main job
+# --------------------------------------------------------------------------------------

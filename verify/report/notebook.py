@@ -1,0 +1,508 @@
+"""Building blocks of the cells of the derivation report (``dsclab report``).
+
+The report's notebook (``verify/report/derivation.py``, a jupytext script) shows
+each step of the paper as a statement, a derivation with dsclab's own functions,
+the derived expression and the verdict of its check.  The objects here are what
+its code cells display.  Each one carries a MIME bundle:
+
+- :class:`Equation`: ``text/latex`` (``$$ lhs = latex(expr) $$``; Jupyter shows it
+  with MathJax, :func:`~dsclab.verify.report.html_page.render_html` turns it into
+  MathML) and ``text/plain``;
+- :class:`CheckCard`: the check's result as JSON (:data:`CHECK_MIME`, what the
+  HTML renderer reads), an HTML card (for Jupyter) and plain text;
+- :class:`CheckTable`: the table of every check shown so far (:data:`TABLE_MIME`);
+- :class:`Picture`: a matplotlib figure as PNG, with alt text;
+- :class:`Note` (Markdown) and :class:`Text` (preformatted).
+
+:func:`display` shows them in a Jupyter kernel and prints their plain text
+elsewhere, so the notebook script also runs as a plain Python program.
+
+Examples
+--------
+>>> import sympy as sp
+>>> x = sp.Symbol('x')
+>>> Equation(r'\\dot{y}', sp.sin(x)**2)._repr_mimebundle_()[0]['text/latex']
+'$$\\\\dot{y} = \\\\sin^{2}{\\\\left(x \\\\right)}$$'
+>>> latex(sp.Symbol('x2fdot1')), latex(sp.Symbol('ahat3_dot'))
+('\\\\dot{x}_{2f1}', '\\\\dot{\\\\hat{a}}_{3}')
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import importlib.util
+import io
+import math
+import re
+import sys
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import sympy as sp
+
+__all__ = [
+    "CHECK_MIME", "TABLE_MIME", "VERDICT_STYLE", "VERDICT_ORDER", "latex", "latex_name",
+    "Equation", "Note", "Text", "Picture", "CheckCard", "CheckTable", "CheckLog", "display",
+    "show", "feature", "check_card_html", "check_table_html", "verdict_badge", "check_record",
+]
+
+#: MIME type of one check's result (the dict of :meth:`CheckResult.to_dict`) in a cell output.
+CHECK_MIME = "application/vnd.dsclab.check+json"
+#: MIME type of the check table's marker (``{"ids": [...]}``) in a cell output.
+TABLE_MIME = "application/vnd.dsclab.check-table+json"
+
+#: Verdict → (text colour, background, one-line meaning), the colour code of every report.
+VERDICT_STYLE: dict[str, tuple[str, str, str]] = {
+    "holds": ("#116329", "#dafbe1", "proved symbolically"),
+    "holds if": ("#7d4e00", "#fff1b8", "true only under the condition shown"),
+    "numeric only": ("#0550ae", "#ddf4ff", "no proof; supported by seeded trials"),
+    "misprint": ("#6e40c9", "#f3e8ff", "the printed statement differs from the derivation"),
+    "refuted": ("#a40e26", "#ffe4e6", "false; a counterexample is given"),
+    "error": ("#ffffff", "#82071e", "the check itself failed"),
+}
+#: Verdicts in the order the report lists them.
+VERDICT_ORDER = tuple(VERDICT_STYLE)
+
+
+# --------------------------------------------------------------------------------------
+# LaTeX of expressions
+# --------------------------------------------------------------------------------------
+
+_NAME_RULES: tuple[tuple[re.Pattern, str], ...] = (
+    (re.compile(r"^x([23])fdot(\d)$"), r"\\dot{x}_{\1f\2}"),
+    (re.compile(r"^x([23])f(\d)$"), r"x_{\1f\2}"),
+    (re.compile(r"^ahat(\d)dot$"), r"\\dot{\\hat{a}}_{\1}"),
+    (re.compile(r"^ahat_max(\d)$"), r"\\hat{a}_{\\max,\1}"),
+    (re.compile(r"^iadot_(\d)$"), r"\\dot{i}_{a\1}"),
+    (re.compile(r"^y_dot_(\d)$"), r"\\dot{y}_{\1}"),
+)
+
+
+def latex_name(name: str) -> str | None:
+    """The LaTeX of a symbol name that SymPy would print badly, else ``None``.
+
+    Filter states ``x2f1`` → x_{2f1}, their rates ``x2fdot1`` → ẋ_{2f1},
+    ``ahat1dot`` → the rate of â1, and any ``<name>_dot`` → the dot over
+    ``<name>``'s own LaTeX.
+
+    Examples
+    --------
+    >>> latex_name('x3f2'), latex_name('S21_dot'), latex_name('x21') is None
+    ('x_{3f2}', '\\\\dot{S}_{21}', True)
+    >>> latex_name('x2fdot1_dot')
+    '\\\\ddot{x}_{2f1}'
+    """
+    for pattern, repl in _NAME_RULES:
+        if pattern.match(name):
+            return pattern.sub(repl, name)
+    if name.endswith("_dot") and len(name) > 4:
+        base = name[:-4]
+        inner = latex_name(base) or sp.latex(sp.Symbol(base))
+        if inner.startswith(r"\dot{") and inner.count("{") >= 1:
+            return r"\ddot{" + inner[len(r"\dot{"):]
+        head, sep, sub = inner.partition("_")
+        return r"\dot{" + head + "}" + sep + sub
+    return None
+
+
+def latex(expr: Any) -> str:
+    """``sympy.latex`` of ``expr`` with the paper's names for dsclab's symbols.
+
+    Examples
+    --------
+    >>> latex(sp.Symbol('x2f1') + sp.Symbol('v_r'))
+    'v_{r} + x_{2f1}'
+    """
+    expr = sp.sympify(expr)
+    names = {}
+    for s in getattr(expr, "free_symbols", ()):
+        if isinstance(s, sp.Symbol):
+            lat = latex_name(s.name)
+            if lat is not None:
+                names[s] = lat
+    return sp.latex(expr, symbol_names=names)
+
+
+# --------------------------------------------------------------------------------------
+# displayable objects
+# --------------------------------------------------------------------------------------
+
+def _in_kernel() -> bool:
+    shell = sys.modules.get("IPython")
+    if shell is None:
+        return False
+    try:
+        ip = shell.get_ipython()
+    except AttributeError:  # pragma: no cover - an unusual IPython
+        return False
+    return ip is not None and getattr(ip, "kernel", None) is not None
+
+
+def display(*objs: Any) -> None:
+    """Show ``objs``: rich output in a Jupyter kernel, their plain text otherwise.
+
+    Examples
+    --------
+    >>> display(Text('S11 rms 0.02 m'))
+    S11 rms 0.02 m
+    """
+    if _in_kernel():
+        from IPython.display import display as ipy_display
+        ipy_display(*objs)
+        return
+    for obj in objs:
+        bundle = obj._repr_mimebundle_() if hasattr(obj, "_repr_mimebundle_") else None
+        data = bundle[0] if isinstance(bundle, tuple) else bundle
+        print(data.get("text/plain", repr(obj)) if data else repr(obj))
+
+
+@dataclass(frozen=True)
+class Equation:
+    """``lhs relation expr`` as display math, e.g. ``Equation(r'\\bar{x}_3', eq21_xbar3())``.
+
+    Parameters
+    ----------
+    lhs
+        LaTeX of the left-hand side.
+    expr
+        A SymPy expression (or matrix), or a LaTeX string when ``raw``.
+    relation
+        LaTeX of the relation (``=``, ``\\le``, ``:=``).
+    raw
+        ``expr`` is already LaTeX.
+
+    Examples
+    --------
+    >>> Equation('a', 'b', raw=True)._repr_mimebundle_()[0]['text/plain']
+    'a = b'
+    """
+
+    lhs: str
+    expr: Any
+    relation: str = "="
+    raw: bool = False
+
+    @property
+    def tex(self) -> str:
+        """The LaTeX of the whole equation (without ``$$``)."""
+        rhs = self.expr if self.raw else latex(self.expr)
+        return f"{self.lhs} {self.relation} {rhs}" if self.lhs else rhs
+
+    def _repr_mimebundle_(self, include=None, exclude=None):
+        plain = self.expr if self.raw else sp.sstr(self.expr, full_prec=False)
+        plain = f"{self.lhs} {self.relation} {plain}" if self.lhs else str(plain)
+        return {"text/latex": f"$${self.tex}$$", "text/plain": plain}, {}
+
+
+def show(lhs: str, expr: Any, *, relation: str = "=", raw: bool = False) -> None:
+    """Display ``lhs relation expr`` (an :class:`Equation`).
+
+    Returns None, so a cell that ends with ``show(...)`` displays the equation once.
+
+    Examples
+    --------
+    >>> show('z', sp.Integer(2))
+    z = 2
+    """
+    display(Equation(lhs, expr, relation=relation, raw=raw))
+
+
+@dataclass(frozen=True)
+class Note:
+    """A sentence or paragraph of Markdown (may contain ``$...$`` math).
+
+    Examples
+    --------
+    >>> Note('*no* sensitivity study')._repr_mimebundle_()[0]['text/markdown']
+    '*no* sensitivity study'
+    """
+
+    markdown: str
+
+    def _repr_mimebundle_(self, include=None, exclude=None):
+        return {"text/markdown": self.markdown, "text/plain": self.markdown}, {}
+
+
+@dataclass(frozen=True)
+class Text:
+    """Preformatted text (a table printed by dsclab), with an optional title.
+
+    Examples
+    --------
+    >>> Text('a  b', title='t')._repr_mimebundle_()[0]['text/plain']
+    't\\na  b'
+    """
+
+    text: str
+    title: str = ""
+
+    def _repr_mimebundle_(self, include=None, exclude=None):
+        plain = f"{self.title}\n{self.text}" if self.title else self.text
+        return {"text/plain": plain}, {}
+
+
+@dataclass
+class Picture:
+    """A matplotlib figure as an embedded PNG, with alt text (figures are closed after use).
+
+    Examples
+    --------
+    >>> from matplotlib.figure import Figure
+    >>> from matplotlib.backends.backend_agg import FigureCanvasAgg
+    >>> fig = Figure(figsize=(1, 1)); _ = FigureCanvasAgg(fig)
+    >>> data, meta = Picture(fig, alt='empty')._repr_mimebundle_()
+    >>> base64.b64decode(data['image/png'])[:4], meta['image/png']['alt']
+    (b'\\x89PNG', 'empty')
+    """
+
+    figure: Any
+    alt: str
+    dpi: int = 100
+    _png: str | None = field(default=None, repr=False)
+
+    def png(self) -> str:
+        """The figure as base64 PNG text (rendered once)."""
+        if self._png is None:
+            buf = io.BytesIO()
+            self.figure.savefig(buf, format="png", dpi=self.dpi)
+            self._png = base64.b64encode(buf.getvalue()).decode("ascii")
+        return self._png
+
+    def _repr_mimebundle_(self, include=None, exclude=None):
+        return ({"image/png": self.png(), "text/plain": f"[figure: {self.alt}]"},
+                {"image/png": {"alt": self.alt}})
+
+
+# --------------------------------------------------------------------------------------
+# checks
+# --------------------------------------------------------------------------------------
+
+def _clean(value: Any) -> Any:
+    """JSON-safe copy: non-finite floats become strings."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, Mapping):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
+
+
+def check_record(result: Any) -> dict:
+    """The JSON-ready record of a check result (a ``CheckResult`` or its ``to_dict()``).
+
+    Examples
+    --------
+    >>> check_record({'id': 'x', 'verdict': 'holds', 'counterexample': {'a': float('nan')}})
+    {'id': 'x', 'verdict': 'holds', 'counterexample': {'a': 'nan'}}
+    """
+    data = result.to_dict() if hasattr(result, "to_dict") else dict(result)
+    return _clean(data)
+
+
+def verdict_badge(verdict: str) -> str:
+    """An inline-styled HTML badge for ``verdict`` (colour code of :data:`VERDICT_STYLE`).
+
+    Examples
+    --------
+    >>> 'holds if' in verdict_badge('holds if')
+    True
+    """
+    fg, bg, meaning = VERDICT_STYLE.get(verdict, VERDICT_STYLE["error"])
+    return (f'<span class="verdict" style="color:{fg};background:{bg};border:1px solid {fg};'
+            f'border-radius:3px;padding:0 .35em;white-space:nowrap;font-weight:600" '
+            f'title="{html.escape(meaning)}">{html.escape(verdict)}</span>')
+
+
+def _counterexample_text(cex: Mapping[str, Any] | None) -> str:
+    if not cex:
+        return ""
+    return ", ".join(f"{k} = {v:.6g}" if isinstance(v, (int, float)) else f"{k} = {v}"
+                     for k, v in cex.items())
+
+
+def check_card_html(record: Mapping[str, Any]) -> str:
+    """The HTML card of one check: verdict, id, claim, then method, condition, corrected
+    form, counterexample and evidence; ``id="check-<id>"``, ``data-verdict`` set.
+
+    Examples
+    --------
+    >>> card = check_card_html({'id': 'eq6', 'verdict': 'refuted', 'expected': 'holds',
+    ...                         'claim': '(6)', 'method': 'm', 'evidence': 'e',
+    ...                         'counterexample': {'r': 1.5}, 'seconds': 0.1})
+    >>> 'id="check-eq6"' in card, 'data-verdict="refuted"' in card, 'r = 1.5' in card
+    (True, True, True)
+    >>> 'expected holds' in card
+    True
+    """
+    verdict = str(record.get("verdict", "error"))
+    fg, bg, _ = VERDICT_STYLE.get(verdict, VERDICT_STYLE["error"])
+    cid = str(record.get("id", "?"))
+    expected = record.get("expected")
+    differs = (f' <span class="differs">differs from the recorded verdict: expected '
+               f'{html.escape(str(expected))}</span>'
+               if expected is not None and expected != verdict else "")
+    secs = record.get("seconds")
+    secs = f'<span class="secs">{float(secs):.2f} s</span>' if isinstance(secs, (int, float)) else ""
+    rows = []
+    for label, key in (("method", "method"), ("condition", "condition"),
+                       ("corrected", "corrected"), ("counterexample", "counterexample"),
+                       ("evidence", "evidence")):
+        value = record.get(key)
+        text = _counterexample_text(value) if key == "counterexample" else value
+        if text:
+            rows.append(f"<dt>{label}</dt><dd>{html.escape(str(text))}</dd>")
+    return (f'<div class="check" id="check-{html.escape(cid)}" data-check="{html.escape(cid)}" '
+            f'data-verdict="{html.escape(verdict)}" style="border-left:4px solid {fg};'
+            f'background:{bg}22;padding:.3em .7em;margin:.5em 0">'
+            f'<div class="check-head">{verdict_badge(verdict)} <code class="check-id">'
+            f'{html.escape(cid)}</code> <span class="claim">'
+            f'{html.escape(str(record.get("claim", "")))}</span> {secs}{differs}</div>'
+            f'<dl class="check-body">{"".join(rows)}</dl></div>')
+
+
+def _one_line(record: Mapping[str, Any]) -> str:
+    text = record.get("condition") or record.get("corrected") or ""
+    if not text and record.get("verdict") == "refuted":
+        text = record.get("evidence") or ""
+    text = str(text)
+    return text if len(text) <= 220 else text[:217].rstrip() + "…"
+
+
+def check_table_html(records: Sequence[Mapping[str, Any]], *, link: bool = True,
+                     caption: str | None = None) -> str:
+    """A table of check records: id (a link to its card), verdict, claim, finding.
+
+    Examples
+    --------
+    >>> t = check_table_html([{'id': 'eq6', 'verdict': 'holds', 'claim': 'c'}])
+    >>> 'href="#check-eq6"' in t, 'class="v-holds"' in t
+    (True, True)
+    """
+    rows = []
+    for r in records:
+        cid = html.escape(str(r.get("id", "?")))
+        verdict = str(r.get("verdict", "error"))
+        fg, bg, _ = VERDICT_STYLE.get(verdict, VERDICT_STYLE["error"])
+        name = f'<a href="#check-{cid}">{cid}</a>' if link else cid
+        rows.append(f'<tr class="v-{verdict.replace(" ", "-")}" data-verdict="{html.escape(verdict)}"'
+                    f' style="background:{bg}"><td><code>{name}</code></td>'
+                    f'<td>{verdict_badge(verdict)}</td>'
+                    f'<td>{html.escape(str(r.get("claim", "")))}</td>'
+                    f'<td>{html.escape(_one_line(r))}</td></tr>')
+    cap = f"<caption>{html.escape(caption)}</caption>" if caption else ""
+    return ('<table class="checks">' + cap + '<thead><tr><th>check</th><th>verdict</th>'
+            '<th>claim</th><th>condition / correction / counterexample</th></tr></thead><tbody>'
+            + "".join(rows) + "</tbody></table>")
+
+
+@dataclass(frozen=True)
+class CheckCard:
+    """One check's result as a displayable card (JSON record + HTML + text).
+
+    Examples
+    --------
+    >>> data, _ = CheckCard({'id': 'eq6', 'verdict': 'holds', 'claim': 'c',
+    ...                      'method': 'm', 'evidence': 'e'})._repr_mimebundle_()
+    >>> data[CHECK_MIME]['verdict'], data['text/plain'].splitlines()[0]
+    ('holds', 'eq6: holds — c')
+    """
+
+    record: Mapping[str, Any]
+
+    def _repr_mimebundle_(self, include=None, exclude=None):
+        r = self.record
+        lines = [f"{r.get('id')}: {r.get('verdict')} — {r.get('claim', '')}"]
+        if r.get("expected") not in (None, r.get("verdict")):
+            lines.append(f"  ! differs from the recorded verdict: expected {r['expected']}")
+        for key in ("condition", "corrected", "counterexample", "evidence"):
+            value = r.get(key)
+            text = _counterexample_text(value) if key == "counterexample" else value
+            if text:
+                lines.append(f"  {key}: {text}")
+        return ({CHECK_MIME: dict(r), "text/html": check_card_html(r),
+                 "text/plain": "\n".join(lines)}, {})
+
+
+@dataclass(frozen=True)
+class CheckTable:
+    """The table of the given check records (and a marker the HTML renderer fills in).
+
+    Examples
+    --------
+    >>> data, _ = CheckTable([{'id': 'a', 'verdict': 'holds'},
+    ...                       {'id': 'b', 'verdict': 'refuted'}])._repr_mimebundle_()
+    >>> data[TABLE_MIME], data['text/plain'].splitlines()[0]
+    ({'ids': ['a', 'b']}, '2 checks: 1 holds, 1 refuted')
+    """
+
+    records: Sequence[Mapping[str, Any]]
+
+    def _repr_mimebundle_(self, include=None, exclude=None):
+        counts = {v: 0 for v in VERDICT_ORDER}
+        for r in self.records:
+            counts[str(r.get("verdict"))] = counts.get(str(r.get("verdict")), 0) + 1
+        head = f"{len(self.records)} checks: " + ", ".join(
+            f"{n} {v}" for v, n in counts.items() if n)
+        lines = [head] + [f"  {r.get('id'):<16} {r.get('verdict'):<13} {_one_line(r)}"
+                          for r in self.records]
+        return ({TABLE_MIME: {"ids": [str(r.get("id")) for r in self.records]},
+                 "text/html": check_table_html(self.records), "text/plain": "\n".join(lines)},
+                {})
+
+
+class CheckLog:
+    """Runs the checks of ``dsclab check`` step by step and remembers what it showed.
+
+    :meth:`run` runs the named checks (as ``dsclab check --only`` does) and
+    displays one :class:`CheckCard` each; :meth:`remaining` names the
+    registered checks not run yet; :meth:`table` displays all results.
+
+    Examples
+    --------
+    >>> log = CheckLog()
+    >>> log.run('eq6')  # doctest: +ELLIPSIS
+    eq6: holds — (6) ẋ1 = J(x1) x2, ...
+    >>> list(log.records), 'eq6' in log.remaining()
+    (['eq6'], False)
+    """
+
+    def __init__(self) -> None:
+        self.records: dict[str, dict] = {}
+
+    def run(self, *ids: str) -> None:
+        """Run the checks ``ids`` (in this order) and display their cards (see :attr:`records`)."""
+        from ..studies.checks import run_checks
+        report = run_checks(only=ids)
+        by_id = {r.id: check_record(r) for r in report.results}
+        for cid in ids:
+            self.records[cid] = by_id[cid]
+            display(CheckCard(by_id[cid]))
+
+    def remaining(self) -> list[str]:
+        """Registered check ids (paper order) that :meth:`run` has not run."""
+        from ..studies.checks import registry
+        return [cid for cid in registry() if cid not in self.records]
+
+    def table(self) -> None:
+        """Display the table of every check run so far, in paper order."""
+        from ..studies.checks import registry
+        order = {cid: i for i, cid in enumerate(registry())}
+        recs = sorted(self.records.values(), key=lambda r: order.get(r["id"], len(order)))
+        display(CheckTable(recs))
+
+
+def feature(module: str) -> bool:
+    """Whether the dsclab feature implemented by ``module`` exists in this installation.
+
+    Examples
+    --------
+    >>> feature('dsclab.verify.studies.complexity'), feature('dsclab.verify.no_such_feature')
+    (True, False)
+    """
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:
+        return False
+

@@ -1,0 +1,332 @@
+"""The paper's Fig. 2 and Fig. 3 as digitized curves, and a simulation's distance to them.
+
+The curves ship with the package in ``data/`` (see ``data/README.md`` for how they
+were read, the column meanings and the reading uncertainty).  :func:`paper_curves`
+loads them once; :func:`compare` interpolates a :class:`~dsclab.verify.sim.trace.Trace`
+at the digitized times and reports, per panel, how far the simulation is from the
+paper next to how precisely the paper could be read (:data:`UNCERTAINTY`).
+
+Differences are *simulation minus paper*.
+
+Examples
+--------
+>>> c = paper_curves()
+>>> c.t.size, float(c.t[-1]), c.path.shape
+(121, 60.0, (2, 80))
+>>> float(np.nanmax(c.fig2['S11_dsc']))
+0.7115
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+
+from ..sim.trace import Trace
+
+__all__ = ["PaperCurves", "PanelDiff", "Comparison", "paper_curves", "compare",
+           "UNCERTAINTY", "DATA_DIR"]
+
+#: Folder of the shipped CSV files and their README.
+DATA_DIR = Path(__file__).parent / "data"
+
+#: Typical 2-sigma reading error per digitized column, in data units
+#: (the "typical" column of the table in ``data/README.md``).  ``path_x`` and
+#: ``path_y`` are the two coordinates of the Fig. 2(a) path.
+UNCERTAINTY: Mapping[str, float] = MappingProxyType({
+    "S11_dsc": 0.002, "S11_bs": 0.005, "S12_dsc": 0.002, "S13_dsc": 0.004,
+    "u1": 0.1, "u2": 0.16, "a1hat": 0.03, "a2hat": 0.06, "a3hat": 0.00012,
+    "a4hat": 0.02e-5, "path_x": 0.05, "path_y": 0.015,
+})
+
+#: Digitized column → (figure, trace signal, row) for the columns a simulation has.
+_PAIRS = {
+    "S11_dsc": ("fig2", "S1", 0), "S12_dsc": ("fig2", "S1", 1), "S13_dsc": ("fig2", "S1", 2),
+    "u1": ("fig3", "u", 0), "u2": ("fig3", "u", 1),
+    "a1hat": ("fig3", "ahat", 0), "a2hat": ("fig3", "ahat", 1),
+    "a3hat": ("fig3", "ahat", 2), "a4hat": ("fig3", "ahat", 3),
+}
+
+
+def _read_csv(name: str) -> dict[str, np.ndarray]:
+    """Columns of ``data/<name>`` as read-only float arrays; an empty cell is NaN."""
+    with open(DATA_DIR / name, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    header, body = rows[0], rows[1:]
+    out = {}
+    for j, col in enumerate(header):
+        arr = np.array([float(r[j]) if r[j].strip() else np.nan for r in body])
+        arr.setflags(write=False)
+        out[col] = arr
+    return out
+
+
+@dataclass(frozen=True)
+class PaperCurves:
+    """The digitized curves of Fig. 2 and Fig. 3 (read-only; NaN marks a blank cell).
+
+    Attributes
+    ----------
+    t : ndarray, shape (121,)
+        The common time grid 0, 0.5, ..., 60 s.
+    fig2 : mapping of str to ndarray
+        ``S11_dsc, S11_bs, S12_dsc, S12_bs, S13_dsc, S13_bs`` on ``t`` (m; S13 is
+        S̄13 as plotted).
+    fig3 : mapping of str to ndarray
+        ``u1, u2`` (V) and ``a1hat .. a4hat`` on ``t`` (``a4hat`` in absolute units).
+    path : ndarray, shape (2, 80)
+        x, y (m) of the robot path of Fig. 2(a), equally spaced in drawn arc length.
+
+    Examples
+    --------
+    >>> c = paper_curves()
+    >>> sorted(c.fig3)
+    ['a1hat', 'a2hat', 'a3hat', 'a4hat', 'u1', 'u2']
+    >>> t, y = c.series('a1hat'); float(t[-1]), float(y[-1])
+    (60.0, 9.818)
+    """
+
+    t: np.ndarray
+    fig2: Mapping[str, np.ndarray]
+    fig3: Mapping[str, np.ndarray]
+    path: np.ndarray
+
+    def column(self, name: str) -> np.ndarray:
+        """The column ``name`` of either figure (NaN where blank).
+
+        Examples
+        --------
+        >>> bool(np.isnan(paper_curves().column('S12_bs')).all())
+        True
+        """
+        for table in (self.fig2, self.fig3):
+            if name in table:
+                return table[name]
+        raise KeyError(f"no digitized column {name!r}; have {sorted({**self.fig2, **self.fig3})}")
+
+    def series(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(t, values) of column ``name`` with the blank cells left out.
+
+        Examples
+        --------
+        >>> t, y = paper_curves().series('S11_bs'); float(t[0]), t.size
+        (5.0, 40)
+        """
+        y = self.column(name)
+        keep = ~np.isnan(y)
+        return self.t[keep], y[keep]
+
+
+@functools.cache
+def paper_curves() -> PaperCurves:
+    """The shipped digitized curves (loaded once, then cached).
+
+    Examples
+    --------
+    >>> paper_curves() is paper_curves()
+    True
+    """
+    f2, f3, p = _read_csv("fig2_digitized.csv"), _read_csv("fig3_digitized.csv"), \
+        _read_csv("fig2a_path.csv")
+    t = f2.pop("t")
+    t3 = f3.pop("t")
+    if not np.array_equal(t, t3):
+        raise ValueError("fig2_digitized.csv and fig3_digitized.csv have different t grids")
+    path = np.vstack([p["x"], p["y"]])
+    path.setflags(write=False)
+    return PaperCurves(t=t, fig2=MappingProxyType(f2), fig3=MappingProxyType(f3), path=path)
+
+
+@dataclass(frozen=True)
+class PanelDiff:
+    """Distance between one simulated signal and its digitized curve.
+
+    Attributes
+    ----------
+    panel : str
+        Digitized column (``'S11_dsc'``, ``'u1'``, ..., or ``'path'``).
+    n : int
+        Number of digitized points compared.
+    rms_diff, max_diff, mean_diff : float
+        rms, max and mean of (simulation - paper); ``max_diff`` is the largest
+        absolute value.  For ``'path'``: distances to the simulated path (>= 0).
+    at : float
+        Where ``max_diff`` occurs: t (s), or x (m) for the path (see ``at_axis``).
+    at_axis : str
+        ``'t'`` or ``'x'``.
+    paper_rms : float
+        rms of the digitized values themselves (scale of the curve; NaN for the path).
+    uncertainty : float
+        Typical 2-sigma reading error (:data:`UNCERTAINTY`; for the path the
+        length of the (x, y) error vector).
+    """
+
+    panel: str
+    n: int
+    rms_diff: float
+    max_diff: float
+    mean_diff: float
+    at: float
+    at_axis: str
+    paper_rms: float
+    uncertainty: float
+
+
+_HEADER = ("panel", "n", "rms diff", "max diff @ t", "paper rms", "reading unc.")
+
+
+def _fmt(v: float) -> str:
+    return "-" if not math.isfinite(v) else f"{v:.3g}"
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Per-panel differences between a simulation and the paper (see :func:`compare`).
+
+    Examples
+    --------
+    >>> c = Comparison(rows=[PanelDiff('u1', 3, 0.5, 1.0, 0.2, 4.5, 't', 5.0, 0.1)])
+    >>> print(c.to_text())
+    panel  n  rms diff  max diff @ t  paper rms  reading unc.
+    u1     3       0.5     1 @ t=4.5          5           0.1
+    >>> c.row('u1').rms_diff
+    0.5
+    """
+
+    rows: list[PanelDiff]
+
+    def row(self, panel: str) -> PanelDiff:
+        """The row of ``panel``."""
+        for r in self.rows:
+            if r.panel == panel:
+                return r
+        raise KeyError(panel)
+
+    def to_dict(self) -> dict[str, dict]:
+        """panel → fields of its :class:`PanelDiff`, JSON-ready (NaN becomes None).
+
+        Examples
+        --------
+        >>> d = Comparison(rows=[PanelDiff('path', 2, 0.1, 0.2, 0.1, 3.0, 'x', math.nan, 0.05)])
+        >>> d.to_dict()['path']['paper_rms'] is None, d.to_dict()['path']['at']
+        (True, 3.0)
+        """
+        def clean(v):
+            return None if isinstance(v, float) and not math.isfinite(v) else v
+        return {r.panel: {k: clean(v) for k, v in asdict(r).items() if k != "panel"}
+                for r in self.rows}
+
+    def to_text(self) -> str:
+        """An aligned plain-text table, one header line then one line per panel."""
+        mx = [_fmt(r.max_diff) for r in self.rows]
+        at = [f"{r.at_axis}={_fmt(r.at)}" for r in self.rows]
+        wm, wa = (max(map(len, c), default=0) for c in (mx, at))
+        cells = [_HEADER] + [
+            (r.panel, str(r.n), _fmt(r.rms_diff), f"{m:>{wm}} @ {a:<{wa}}", _fmt(r.paper_rms),
+             _fmt(r.uncertainty)) for r, m, a in zip(self.rows, mx, at)]
+        widths = [max(len(c[j]) for c in cells) for j in range(len(_HEADER))]
+        return "\n".join("  ".join(c.ljust(w) if j == 0 else c.rjust(w)
+                                    for j, (c, w) in enumerate(zip(row, widths))).rstrip()
+                          for row in cells)
+
+
+def _panel_diff(panel: str, t: np.ndarray, sim: np.ndarray, paper: np.ndarray) -> PanelDiff:
+    if t.size == 0:  # the run does not reach any digitized point
+        return PanelDiff(panel, 0, math.nan, math.nan, math.nan, math.nan, "t", math.nan,
+                         UNCERTAINTY[panel])
+    d = sim - paper
+    k = int(np.argmax(np.abs(d)))
+    return PanelDiff(panel=panel, n=int(d.size), rms_diff=float(np.sqrt(np.mean(d**2))),
+                     max_diff=float(abs(d[k])), mean_diff=float(np.mean(d)), at=float(t[k]),
+                     at_axis="t", paper_rms=float(np.sqrt(np.mean(paper**2))),
+                     uncertainty=UNCERTAINTY[panel])
+
+
+def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Distance from each column of ``points`` (2, M) to the polyline ``line`` (2, N)."""
+    a, seg = line[:, :-1], np.diff(line, axis=1)
+    len2 = np.maximum(np.sum(seg**2, axis=0), np.finfo(float).tiny)
+    out = np.empty(points.shape[1])
+    for i, p in enumerate(points.T):
+        s = np.clip(np.sum((p[:, None] - a) * seg, axis=0) / len2, 0.0, 1.0)
+        out[i] = np.sqrt(np.min(np.sum((a + s * seg - p[:, None])**2, axis=0)))
+    return out
+
+
+def _path_diff(trace: Trace, curves: PaperCurves) -> PanelDiff:
+    line = trace.x1[:2]
+    line = line[:, np.isfinite(line).all(axis=0)]
+    unc = math.hypot(UNCERTAINTY["path_x"], UNCERTAINTY["path_y"])
+    if line.shape[1] == 0:  # no simulated path (e.g. a partly filled trace)
+        return PanelDiff("path", 0, math.nan, math.nan, math.nan, math.nan, "x", math.nan, unc)
+    if line.shape[1] == 1:
+        line = np.hstack([line, line])
+    dist = _distance_to_polyline(curves.path, line)
+    k = int(np.argmax(dist))
+    return PanelDiff(panel="path", n=int(dist.size), rms_diff=float(np.sqrt(np.mean(dist**2))),
+                     max_diff=float(dist[k]), mean_diff=float(np.mean(dist)),
+                     at=float(curves.path[0, k]), at_axis="x", paper_rms=math.nan,
+                     uncertainty=unc)
+
+
+def compare(trace: Trace, curves: PaperCurves | None = None, *,
+            controller: str = "dsc") -> Comparison:
+    """Differences between ``trace`` and the digitized paper curves, panel by panel.
+
+    For each digitized column the simulation has (S11, S12, S̄13 of Fig. 2 (DSC),
+    u1, u2 and â1..â4 of Fig. 3) the trace is linearly interpolated at the digitized
+    times that have a value and lie inside the run.  For the Fig. 2(a) path the
+    distance from each digitized point to the nearest point of the simulated path
+    (x1[0], x1[1], as a polyline) is used.
+
+    Parameters
+    ----------
+    trace
+        A simulated run.
+    curves
+        The digitized curves; default :func:`paper_curves`.
+    controller
+        ``"dsc"`` (every panel) or ``"backstepping"``: only the dash-dot
+        backstepping curves of Fig. 2(b)–(d) that were digitized (S11).
+
+    Returns
+    -------
+    Comparison
+        One :class:`PanelDiff` per panel, the path last.
+
+    Examples
+    --------
+    A trace that *is* the paper's S11 curve plus 0.01 m:
+
+    >>> c = paper_curves()
+    >>> tr = Trace.empty(c.t.size); tr.t[:] = c.t
+    >>> t, y = c.series('S11_dsc')
+    >>> tr.S1[0] = np.interp(c.t, t, y) + 0.01
+    >>> d = compare(tr).row('S11_dsc')
+    >>> d.n, round(d.rms_diff, 12), round(d.mean_diff, 12)
+    (120, 0.01, 0.01)
+    """
+    curves = paper_curves() if curves is None else curves
+    if controller not in ("dsc", "backstepping"):
+        raise ValueError(f"controller: expected 'dsc' or 'backstepping', got {controller!r}")
+    pairs = _PAIRS
+    if controller == "backstepping":
+        pairs = {k.replace("_dsc", "_bs"): v for k, v in _PAIRS.items() if k.endswith("_dsc")}
+        pairs = {k: v for k, v in pairs.items() if np.isfinite(curves.fig2[k]).any()}
+    rows = []
+    for panel, (fig, signal, i) in pairs.items():
+        paper = getattr(curves, fig)[panel]
+        keep = ~np.isnan(paper) & (curves.t >= trace.t[0]) & (curves.t <= trace.t[-1])
+        t = curves.t[keep]
+        sim = np.interp(t, trace.t, getattr(trace, signal)[i])
+        rows.append(_panel_diff(panel, t, sim, paper[keep]))
+    if controller == "dsc":
+        rows.append(_path_diff(trace, curves))
+    return Comparison(rows=rows)

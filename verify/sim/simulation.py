@@ -1,0 +1,252 @@
+"""Closed-loop simulation of a scenario: compiled RK4 (default) or CasADi's cvodes.
+
+Examples
+--------
+>>> from dsclab.design.scenario import Scenario
+>>> s = Scenario.load('paper-noise-free').with_simulation(duration=0.5)
+>>> tr = simulate(s)
+>>> float(tr.t[-1]), tr.S1.shape
+(0.5, (3, 501))
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from ...design.functions import N_X, X_LAYOUT, Y_LAYOUT, closed_loop_function
+from ...design.initial import initial_state
+from ...design.scenario import Scenario
+from .errors import DivergenceError
+from .rollout import DEFAULT_CHUNK, Rollout
+from .trace import Trace
+
+__all__ = ["simulate", "initial_state", "parameter_vector", "X_NAMES", "Y_NAMES"]
+
+_X_LABELS = ["x", "y", "theta", "v1", "v2", "ia1", "ia2", "x_r", "y_r", "theta_r",
+             "x2f1", "x2f2", "x3f1", "x3f2", "ahat1", "ahat2", "ahat3", "ahat4"]
+_Y_LABELS = ["u1", "u2", "S11", "S12", "Sbar13", "S13", "S21", "S22", "S31", "S32",
+             "xbar21", "xbar22", "xbar31", "xbar32", "v_r", "omega_r", "vdot_r"]
+
+
+def _names(layout, labels):
+    out = []
+    for block, sl in layout.items():
+        for i in range(sl.start, sl.stop):
+            out.append(f"{block}[{i - sl.start}] ({labels[i]})")
+    return out
+
+
+#: Readable names of the closed-loop state and output rows, for divergence reports.
+X_NAMES = _names(X_LAYOUT, _X_LABELS)
+Y_NAMES = _names(Y_LAYOUT, _Y_LABELS)
+
+_HINT = ("try --integrator cvodes, a smaller --dt, or gentler gains "
+         "(larger tau2/tau3 or delta1/delta2, smaller gamma)")
+
+
+def parameter_vector(scenario: Scenario) -> np.ndarray:
+    """p = (physical, gains), the parameter input of the closed loop.
+
+    Examples
+    --------
+    >>> parameter_vector(Scenario.paper()).shape
+    (39,)
+    """
+    return np.concatenate([scenario.physical.vector(), scenario.gains.vector()])
+
+
+def _first_bad(X: np.ndarray, Y: np.ndarray, bound: float):
+    """(column, name, value) of the first non-finite or out-of-bound entry, or None."""
+    bad_x = ~np.isfinite(X) | (np.abs(X) > bound)
+    bad_y = ~np.isfinite(Y) | (np.abs(Y) > bound)
+    cols = np.flatnonzero(bad_x.any(axis=0) | bad_y.any(axis=0))
+    if cols.size == 0:
+        return None
+    j = int(cols[0])
+    if bad_x[:, j].any():
+        i = int(np.flatnonzero(bad_x[:, j])[0])
+        return j, X_NAMES[i], float(X[i, j])
+    i = int(np.flatnonzero(bad_y[:, j])[0])
+    return j, Y_NAMES[i], float(Y[i, j])
+
+
+def _to_trace(t, X, Y, tau_d, meta) -> Trace:
+    L, M = X_LAYOUT, Y_LAYOUT
+    return Trace(
+        t=t, x1=X[L["x1"]], x2=X[L["x2"]], x3=X[L["x3"]], x2f=X[L["x2f"]], x3f=X[L["x3f"]],
+        ahat=X[L["ahat"]], ref=np.vstack([X[L["xr"]], Y[M["zr"]]]), S1=Y[M["S1"]],
+        S13=Y[M["S13"]], S2=Y[M["S2"]], S3=Y[M["S3"]], xbar2=Y[M["xbar2"]],
+        xbar3=Y[M["xbar3"]], u=Y[M["u"]], tau_d=tau_d, meta=meta)
+
+
+def _progress(enabled: bool, total: float, desc: str):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=round(total, 6), unit="s sim", desc=desc, leave=False,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} s "
+                           "[{elapsed}<{remaining}]")
+
+
+def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = False,
+             chunk: int = DEFAULT_CHUNK, controller_lib: str | None = None) -> Trace:
+    """Run the closed loop of ``scenario`` and return its :class:`Trace`.
+
+    Parameters
+    ----------
+    scenario
+        What to run; ``scenario.simulation`` selects integrator, step and horizon.
+    progress
+        Show a progress bar on stderr.
+    force_vm
+        Use CasADi's virtual machine instead of compiled C (RK4 only).
+    chunk
+        RK4 steps per compiled call (divergence is checked and progress shown
+        after each call).
+    controller_lib
+        Path of a shared library written by ``dsclab codegen``: run its
+        compiled ``dsc_controller_step`` (through ``casadi.external``) as a
+        sampled-data controller.  Its discretization, and its gains and
+        sample period when compiled in, must match the scenario
+        (:class:`~dsclab.design.errors.ScenarioError` otherwise).
+
+    Raises
+    ------
+    DivergenceError
+        When a signal becomes non-finite or exceeds ``simulation.max_abs``;
+        it carries the time, the signal and the partial trace up to there.
+    """
+    opts = scenario.simulation
+    n, dt = opts.n_steps, opts.dt
+    t = np.arange(n + 1) * dt
+    tau_d = scenario.disturbance.sample(t)
+    tau_d[:, -1] = 0.0  # no step starts at the last sample
+    p = parameter_vector(scenario)
+    X = np.empty((N_X, n + 1))
+    Y = np.empty((len(Y_NAMES), n + 1))
+    X[:, 0] = initial_state(scenario)
+    meta = {"scenario": scenario.name, "integrator": opts.integrator, "dt": dt,
+            "discretization": opts.discretization, "controller": scenario.controller.kind,
+            "adaptation": scenario.controller.adaptation,
+            "duration": opts.duration, "noise": scenario.disturbance.kind != "none",
+            "seed": scenario.disturbance.seed}
+    t0 = time.perf_counter()
+    if controller_lib is not None:
+        from .controller_lib import load_controller_library
+        lib = load_controller_library(controller_lib)
+        lib.check_scenario(scenario)
+        meta["controller_lib"] = str(controller_lib)
+    # cvodes uses the compiled outputs function of the same build (cached on disk)
+    roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm,
+                         discretization=opts.discretization, controller_lib=controller_lib,
+                         controller=scenario.controller)
+    rk4 = opts.integrator == "rk4"
+    meta.update(native=rk4 and (roll.binary.native or controller_lib is not None),
+                compile_seconds=roll.binary.compile_seconds)
+    if rk4:
+        runner = _rk4_chunks(roll, p, dt, t, tau_d, X, Y)
+    else:
+        runner = _cvodes_chunks(scenario, p, t, tau_d, X, chunk)
+        mapped: dict[int, ca.Function] = {}
+    outputs = roll.outputs_fn
+
+    def diverged(k: int, name: str, value: float) -> DivergenceError:
+        meta["diverged"] = {"time": float(t[k]), "signal": name, "value": value}
+        partial = _to_trace(t[:k], X[:, :k], Y[:, :k], tau_d[:, :k], meta)
+        return DivergenceError(time=float(t[k]), signal=name, value=value,
+                               bound=opts.max_abs, hint=_HINT, partial=partial)
+
+    t_run = time.perf_counter()
+    bar = _progress(progress, opts.duration, f"simulate {scenario.name} ({opts.integrator})")
+    try:
+        for start, stop in runner:
+            if not rk4:
+                m = stop - start
+                if m not in mapped:
+                    mapped[m] = outputs.map(m)
+                Y[:, start:stop] = np.asarray(mapped[m](t[start:stop], X[:, start:stop], p))
+            bad = _first_bad(X[:, start + 1:stop + 1], Y[:, start:stop], opts.max_abs)
+            if bad is not None:
+                j, name, value = bad
+                # column j of X is sample start+1+j; of Y, sample start+j
+                raise diverged(start + j + (1 if name in X_NAMES else 0), name, value)
+            if bar is not None:
+                bar.update(round((stop - start) * dt, 6))
+    finally:
+        if bar is not None:
+            bar.close()
+    Y[:, n] = np.asarray(outputs(t[n], X[:, n], p)).ravel()
+    bad = _first_bad(X[:, n:], Y[:, n:], opts.max_abs)
+    if bad is not None:
+        raise diverged(n, bad[1], bad[2])
+    meta["run_seconds"] = time.perf_counter() - t_run
+    meta["setup_seconds"] = t_run - t0
+    return _to_trace(t, X, Y, tau_d, meta)
+
+
+def _rk4_chunks(roll: Rollout, p, dt, t, tau_d, X, Y):
+    """Advance X, Y chunk by chunk; yields the (start, stop) sample range just done.
+
+    The compiled chunk is evaluated through a CasADi ``FunctionBuffer`` bound to
+    NumPy arrays, which avoids converting 35 000 numbers to and from ``DM`` per call.
+    """
+    n = t.size - 1
+    K = roll.chunk
+    q = np.concatenate([p, [dt]])
+    x0 = np.zeros(X.shape[0])
+    # flat buffers (CasADi binds 1-D contiguous memory), viewed column-major
+    flat = [np.zeros(3 * K), np.zeros(X.shape[0] * K), np.zeros(Y.shape[0] * K)]
+    E, Xo, Yo = (a.reshape((-1, K), order="F") for a in flat)
+    buf, evaluate = roll.chunk_fn.buffer()
+    for i, arr in enumerate((x0, q, flat[0])):
+        buf.set_arg(i, memoryview(arr))
+    buf.set_res(0, memoryview(flat[1]))
+    buf.set_res(1, memoryview(flat[2]))
+    for start in range(0, n, K):
+        stop = min(start + K, n)
+        m = stop - start
+        E[0, :m] = t[start:stop]
+        E[1:, :m] = tau_d[:, start:stop]
+        if m < K:  # pad the last chunk; its extra columns are dropped
+            E[0, m:] = t[stop - 1] + dt * np.arange(1, K - m + 1)
+            E[1:, m:] = 0.0
+        x0[:] = X[:, start]
+        evaluate()
+        if buf.ret() != 0:
+            raise RuntimeError(f"compiled rollout returned error code {buf.ret()}")
+        X[:, start + 1:stop + 1] = Xo[:, :m]
+        Y[:, start:stop] = Yo[:, :m]
+        yield start, stop
+
+
+def _cvodes_chunks(scenario: Scenario, p, t, tau_d, X, chunk: int):
+    """cvodes on the closed loop; the disturbance is piecewise constant on the grid."""
+    opts = scenario.simulation
+    f = closed_loop_function(scenario.reference, scenario.controller)
+    x = ca.SX.sym("x", N_X)
+    clock = ca.SX.sym("clock")      # absolute time as a state, so one integrator serves all chunks
+    d = ca.SX.sym("d", 2)
+    par = ca.SX.sym("p", p.size)
+    xdot = f(clock, x, par, d)[0]
+    dae = {"x": ca.vertcat(x, clock), "p": par, "u": d, "ode": ca.vertcat(xdot, 1)}
+    n = t.size - 1
+    dt = opts.dt
+    cache: dict[int, ca.Function] = {}
+    for start in range(0, n, chunk):
+        stop = min(start + chunk, n)
+        m = stop - start
+        if m not in cache:
+            cache[m] = ca.integrator("cl", "cvodes", dae, 0.0, dt * np.arange(1, m + 1),
+                                     {"abstol": opts.atol, "reltol": opts.rtol,
+                                      "max_num_steps": 100000})
+        x0 = np.concatenate([X[:, start], [t[start]]])
+        try:
+            res = cache[m](x0=x0, p=p, u=tau_d[:, start:stop])
+            xf = np.asarray(res["xf"])[:N_X]
+        except RuntimeError:
+            xf = np.full((N_X, m), np.nan)
+        X[:, start + 1:stop + 1] = xf
+        yield start, stop
