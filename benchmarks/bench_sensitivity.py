@@ -54,7 +54,7 @@ def main(argv=None) -> int:
     from dsclab.design.scenario import Scenario
     from dsclab.verify.sim.batch import BatchRunner, default_workers
     from dsclab.verify.sim.metrics import SMOOTH_METRICS, MetricOptions
-    from dsclab.verify.studies.sensitivity import _jacobian, _prepared
+    from dsclab.verify.studies.sensitivity.local import _jacobian, _prepared
 
     workers = default_workers() if args.workers is None else args.workers
     scenario = Scenario.load("paper")

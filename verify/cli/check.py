@@ -40,9 +40,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return chk
 
 
+def _stderr_progress(spec) -> None:  # pragma: no cover - interactive only
+    print(f"  checking {spec.id} ...", file=sys.stderr, flush=True)
+
+
 def run(args) -> int:
     """Run the subcommand for parsed ``args``; returns the exit status."""
-    from ..studies.checks import UnknownCheckError, _stderr_progress, run_checks
+    from ..studies.checks import UnknownCheckError, run_checks
     try:
         report = run_checks(only=args.only,
                             progress=_stderr_progress if wants_progress(args) else None)

@@ -8,8 +8,13 @@ from pathlib import Path
 from ...design.errors import ScenarioError
 from ...design.scenario import BUILTIN_SCENARIOS, Scenario
 from ..sim.metrics import MetricOptions
-from ..studies.sensitivity import (DEFAULT_N, METHODS, Ranges, global_sensitivity,
-                                  local_sensitivity)
+from ..studies.sensitivity import (
+    DEFAULT_N,
+    METHODS,
+    Ranges,
+    global_sensitivity,
+    local_sensitivity,
+)
 from .args import nonneg_float, nonneg_int, positive_int, wants_progress
 
 __all__ = ["add_parser", "run"]

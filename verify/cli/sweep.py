@@ -13,10 +13,17 @@ from typing import Sequence
 from ...design.errors import ScenarioError
 from ...design.params import PhysicalParams
 from ...design.scenario import BUILTIN_SCENARIOS, Scenario
-from ..studies.sweep import (Axis, DaskMissingError, SchedulerError, SweepError, SweepSpec,
-                            default_metric_options, parse_axis, run_sweep)
-from .args import (Parser, nonneg_float, positive_float, positive_int,
-                   wants_progress)
+from ..studies.sweep import (
+    Axis,
+    DaskMissingError,
+    SchedulerError,
+    SweepError,
+    SweepSpec,
+    default_metric_options,
+    parse_axis,
+    run_sweep,
+)
+from .args import Parser, nonneg_float, positive_float, positive_int, wants_progress
 
 __all__ = ["add_parser", "run", "command_line", "main"]
 

@@ -38,11 +38,18 @@ SCENARIO = "paper"
 
 # %%
 import sympy as sp
-
 from dsclab.design import Scenario
 from dsclab.symbolic import signals as sg
 from dsclab.symbolic import symbols as sy
-from dsclab.verify.report.notebook import CheckLog, Note, Picture, Text, display, feature, show
+from dsclab.verify.report.notebook import (
+    CheckLog,
+    Note,
+    Picture,
+    Text,
+    display,
+    feature,
+    show,
+)
 
 scenario = Scenario.load(SCENARIO)
 checks = CheckLog()
@@ -213,8 +220,13 @@ checks.run("eq13")
 
 # %%
 from dsclab.symbolic.adaptation import eq15_ahat_dot
-from dsclab.symbolic.virtual_control import (eq14_alpha2, eq14_alpha2_integral, eq14_h1,
-                                             eq14_h2, eq14_xbar2)
+from dsclab.symbolic.virtual_control import (
+    eq14_alpha2,
+    eq14_alpha2_integral,
+    eq14_h1,
+    eq14_h2,
+    eq14_xbar2,
+)
 
 show(r"\bar{x}_2", eq14_xbar2())
 show("h_1", eq14_h1())
@@ -360,8 +372,13 @@ checks.run("remark2")
 # the closed loop and compares them with (32) as printed.
 
 # %%
-from dsclab.symbolic.boundary_layer import (eq28_y2, eq29_y3, eq30_Xi1, eq31_Xi2,
-                                            eq32_Xi1_printed)
+from dsclab.symbolic.boundary_layer import (
+    eq28_y2,
+    eq29_y3,
+    eq30_Xi1,
+    eq31_Xi2,
+    eq32_Xi1_printed,
+)
 
 show("y_2", eq28_y2())
 show("y_3", eq29_y3())

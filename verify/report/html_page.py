@@ -37,12 +37,18 @@ from __future__ import annotations
 import html
 import re
 from dataclasses import dataclass, field
+from html.parser import HTMLParser
 from typing import Any, Mapping, Sequence
 
-from html.parser import HTMLParser
-
-from .notebook import (CHECK_MIME, TABLE_MIME, VERDICT_ORDER, VERDICT_STYLE, check_card_html,
-                       check_table_html, verdict_badge)
+from .notebook import (
+    CHECK_MIME,
+    TABLE_MIME,
+    VERDICT_ORDER,
+    VERDICT_STYLE,
+    check_card_html,
+    check_table_html,
+    verdict_badge,
+)
 
 __all__ = ["render_html", "latex_to_mathml", "markdown_to_html", "external_references",
            "ReportRenderError", "CSS"]

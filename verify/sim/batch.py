@@ -33,11 +33,17 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from ...design.compile import compiled
 from ...design.functions import N_P, N_X
 from ...design.initial import initial_state
 from ...design.scenario import Scenario
-from ...design.compile import compiled
-from .metrics import N_ACC, MetricOptions, accumulator_step, finalize, initial_accumulator
+from .metrics import (
+    N_ACC,
+    MetricOptions,
+    accumulator_step,
+    finalize,
+    initial_accumulator,
+)
 from .rollout import Rollout
 from .simulation import parameter_vector
 

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from ...design.codegen import render, write
-from ...design.scenario import Scenario
 from ...design.compile import find_compiler
+from ...design.scenario import Scenario
 
 __all__ = ["STRICT_CFLAGS", "Build", "HarnessRun", "build", "run_harness", "float_error",
            "FloatError", "CompilerMissing", "ns_per_call"]
@@ -220,8 +220,9 @@ def ns_per_call(fn, args, *, calls: int = 100_000, repeat: int = 5) -> float:
     ...             calls=1000, repeat=1) > 0
     True
     """
-    import casadi as ca
     import statistics
+
+    import casadi as ca
     name = fn.name()
     cc = _cc()
     arrays, setup = [], []

@@ -27,10 +27,10 @@ from functools import lru_cache
 
 import casadi as ca
 
+from ...design.compile import CompiledLibrary, compiled
 from ...design.discrete import controller_step_function, rk4, sampled_step_function
 from ...design.functions import N_P, N_X, closed_loop_function
 from ...design.schedule import Schedule
-from ...design.compile import CompiledLibrary, compiled
 
 __all__ = ["rk4_step", "Rollout", "DEFAULT_CHUNK"]
 

@@ -29,7 +29,8 @@ _EXPORTS = {
     "Ranges": "sensitivity",
     "montecarlo": "montecarlo", "MonteCarlo": "montecarlo",
     "complexity": "complexity", "ComplexityTable": "complexity",
-    "analyze": "analyze", "Analysis": "analyze", "EquilibriumError": "analyze",
+    "analyze": "analyze", "Analysis": "analyze", "EquilibriumError": "error_dynamics",
+    "error_dynamics": "error_dynamics", "find_equilibrium": "error_dynamics",
     "remark5_study": "remark5", "Remark5Study": "remark5",
     "adaptation_study": "adaptation", "AdaptationStudy": "adaptation",
 }

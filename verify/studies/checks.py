@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import importlib
 import json
-import sys
 import textwrap
 import time
 from dataclasses import dataclass
@@ -161,8 +160,3 @@ def run_checks(*, only: Iterable[str] | None = None,
             progress(spec)
         results.append(run_check(spec))
     return CheckReport(tuple(results), time.perf_counter() - t0)
-
-
-def _stderr_progress(spec: CheckSpec) -> None:  # pragma: no cover - interactive only
-    print(f"  checking {spec.id} ...", file=sys.stderr, flush=True)
-

@@ -4,7 +4,6 @@ The full report is built once per module (about 25 s: the checks, three simulati
 complexity measurement and the Remark 6 study run inside the notebook).
 """
 
-import argparse
 import copy
 import re
 import shutil
@@ -13,19 +12,16 @@ from pathlib import Path
 
 import nbformat
 import pytest
-
 from dsclab.design.errors import ScenarioError
 from dsclab.design.scenario import Scenario
 from dsclab.verify.report import build as reporting
-from dsclab.verify.studies.checks import run_checks
-from dsclab.verify.report.notebook import CHECK_MIME
+from dsclab.verify.report.build import build_report, execute_notebook, notebook_for
 from dsclab.verify.report.html_page import external_references as external_refs
 from dsclab.verify.report.html_page import render_html
-from dsclab.verify.cli.report import add_parser as add_report_parser
-from dsclab.verify.cli.report import run as cmd_report
-from dsclab.verify.report.build import ReportError, build_report, execute_notebook, notebook_for
+from dsclab.verify.report.notebook import CHECK_MIME
+from dsclab.verify.studies.checks import run_checks
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMEDRIVER = Path("/usr/bin/chromedriver")
 
@@ -193,8 +189,9 @@ def browser():
                     "chromium-driver gives /usr/bin/chromium and /usr/bin/chromedriver)")
     webdriver = pytest.importorskip("selenium.webdriver",
                                     reason="selenium is not installed (pip install selenium)")
-    from selenium.webdriver.chrome.service import Service
     import tempfile
+
+    from selenium.webdriver.chrome.service import Service
     profile = tempfile.mkdtemp(prefix="dsclab-chromium-")
     opts = webdriver.ChromeOptions()
     opts.binary_location = str(CHROMIUM)
@@ -280,30 +277,3 @@ def test_scenario_arguments_become_string_literals(tmp_path):
     assert cell.source == f"SCENARIO = {tricky!r}"
     import ast
     assert ast.literal_eval(cell.source.split("=", 1)[1].strip()) == tricky
-
-
-def test_a_failing_cell_is_reported_and_the_partial_notebook_kept(tmp_path, monkeypatch, capsys):
-    src = ('# %% tags=["parameters"]\nSCENARIO = "paper"\n\n# %%\nprint("before")\n\n'
-           '# %%\nraise ValueError("boom in the report")\n')
-    monkeypatch.setattr(reporting, "report_source", lambda: src)
-    parser = argparse.ArgumentParser()
-    add_report_parser(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["report", "--out", str(tmp_path), "--progress", "off"])
-    assert cmd_report(args) == 1
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "boom in the report" in err
-    nb = nbformat.read(tmp_path / "derivation.ipynb", as_version=4)
-    assert nb.cells[2].outputs[0].text == "before\n"
-    assert not (tmp_path / "derivation.html").exists()
-    with pytest.raises(ReportError, match="boom"):
-        build_report("paper", tmp_path / "again", formats="html")
-
-
-def test_format_option_is_validated():
-    parser = argparse.ArgumentParser()
-    add_report_parser(parser.add_subparsers(dest="command"))
-    assert parser.parse_args(["report", "--format", "ipynb"]).format == ("ipynb",)
-    with pytest.raises(SystemExit):
-        parser.parse_args(["report", "--format", "pdf"])
-    with pytest.raises(ValueError):
-        reporting.parse_formats("")

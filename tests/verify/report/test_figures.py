@@ -4,11 +4,10 @@ import io
 
 import numpy as np
 import pytest
-from matplotlib.figure import Figure
-
 from dsclab.verify.report.figures import DPI, fig2, fig3, save_figures
 from dsclab.verify.report.paper_data import paper_curves
 from dsclab.verify.sim.trace import Trace
+from matplotlib.figure import Figure
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

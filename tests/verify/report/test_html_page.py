@@ -4,11 +4,15 @@ import copy
 import re
 
 import pytest
-
-from dsclab.verify.report.notebook import CHECK_MIME, TABLE_MIME
-from dsclab.verify.report.html_page import (ReportRenderError, external_references, latex_to_mathml,
-                                       markdown_to_html, render_html)
 from dsclab.verify.report.build import notebook_for
+from dsclab.verify.report.html_page import (
+    ReportRenderError,
+    external_references,
+    latex_to_mathml,
+    markdown_to_html,
+    render_html,
+)
+from dsclab.verify.report.notebook import CHECK_MIME, TABLE_MIME
 
 
 def external_refs(page: str) -> list:

@@ -4,7 +4,6 @@ import base64
 
 import pytest
 import sympy as sp
-
 from dsclab.symbolic import symbols as sy
 from dsclab.symbolic.checking import REGISTRY, run_check
 from dsclab.symbolic.kinematics import eq6_kinematics

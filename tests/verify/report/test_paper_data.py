@@ -5,10 +5,16 @@ import re
 
 import numpy as np
 import pytest
-
-from dsclab.verify.report.paper_data import (DATA_DIR, UNCERTAINTY, Comparison, PaperCurves,
-                                      compare, paper_curves)
+from dsclab.verify.report.paper_data import (
+    DATA_DIR,
+    UNCERTAINTY,
+    Comparison,
+    PaperCurves,
+    compare,
+    paper_curves,
+)
 from dsclab.verify.sim.trace import Trace
+
 
 def _raw(name):
     """header, rows of a shipped CSV as strings (independent of the loader)."""

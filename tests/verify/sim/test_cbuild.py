@@ -9,7 +9,6 @@ import subprocess
 import casadi as ca
 import numpy as np
 import pytest
-
 from dsclab.design import Scenario
 from dsclab.design.codegen import render, write
 from dsclab.design.discrete import controller_rhs_function, controller_step_function

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from dsclab.design import Scenario
 from dsclab.design.codegen import render, write
 from dsclab.design.errors import ScenarioError

@@ -2,10 +2,15 @@
 
 import numpy as np
 import pytest
-
 from dsclab.design import Scenario
 from dsclab.verify import simulate
-from dsclab.verify.sim.metrics import METRICS, MetricOptions, finalize, initial_accumulator, trace_metrics
+from dsclab.verify.sim.metrics import (
+    METRICS,
+    MetricOptions,
+    finalize,
+    initial_accumulator,
+    trace_metrics,
+)
 from dsclab.verify.sim.trace import Trace
 
 

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from dsclab.design.scenario import Scenario
 from dsclab.verify.sim.errors import DivergenceError
 from dsclab.verify.sim.simulation import initial_state, simulate

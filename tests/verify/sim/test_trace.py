@@ -1,7 +1,6 @@
 """Trace: save/load round trip, summary, sampling."""
 
 import numpy as np
-
 from dsclab.verify.sim.trace import SIGNALS, Trace
 
 

@@ -6,13 +6,17 @@ import json
 
 import numpy as np
 import pytest
-
 from dsclab.design.errors import ScenarioError
 from dsclab.design.scenario import Scenario
 from dsclab.verify import simulate
-from dsclab.verify.studies.adaptation import (DEFAULT_AHAT_MAX, FILES, SchemeResult,
-                                            adaptation_study, study_scenario)
 from dsclab.verify.sim.trace import Trace
+from dsclab.verify.studies.adaptation import (
+    DEFAULT_AHAT_MAX,
+    FILES,
+    SchemeResult,
+    adaptation_study,
+    study_scenario,
+)
 
 DURATION = 120.0        # two 90 s cycles of the paper's reference, cut at 120 s
 SCHEMES = ("sigma", "e-mod", "projection")

@@ -4,13 +4,18 @@ import json
 
 import numpy as np
 import pytest
-
 from dsclab.design.functions import closed_loop_function, controller_function
 from dsclab.design.scenario import Scenario
-from dsclab.verify.studies.analyze import (ERROR_STATES, EquilibriumError, analyze,
-                                   control_linearization, error_dynamics, filters_figure,
-                                   find_equilibrium, straight_line)
 from dsclab.verify.sim.simulation import parameter_vector
+from dsclab.verify.studies.analyze import analyze, filters_figure
+from dsclab.verify.studies.error_dynamics import (
+    ERROR_STATES,
+    EquilibriumError,
+    control_linearization,
+    error_dynamics,
+    find_equilibrium,
+    straight_line,
+)
 
 V_R = 0.5
 #: â at the end of the noise-free paper run (t = 60 s), rounded.

@@ -4,10 +4,9 @@ import json
 
 import pytest
 import sympy as sp
-
+from dsclab.symbolic import signals as sg
 from dsclab.symbolic.backstepping import BACKSTEPPING_INPUTS, backstepping_chain
 from dsclab.symbolic.controller import CONTROLLER_INPUTS, Definition, controller_chain
-from dsclab.symbolic import signals as sg
 from dsclab.verify.studies.complexity import complexity, measure_chain
 
 

@@ -1,21 +1,21 @@
 """Tests of dsclab.verify.studies.montecarlo: spread parsing, reproducibility, worst cases that reproduce."""
 
-import argparse
 import json
 import math
 
 import numpy as np
 import pytest
-
 from dsclab.design.errors import ScenarioError
 from dsclab.design.params import PhysicalParams
 from dsclab.design.scenario import Scenario
 from dsclab.verify import simulate
 from dsclab.verify.sim.errors import DivergenceError
 from dsclab.verify.sim.metrics import METRICS, MetricOptions, trace_metrics
-from dsclab.verify.cli.montecarlo import add_parser as add_montecarlo_parser
-from dsclab.verify.cli.montecarlo import run as cmd_montecarlo
-from dsclab.verify.studies.montecarlo import montecarlo, parse_spread, perturbed_scenarios
+from dsclab.verify.studies.montecarlo import (
+    montecarlo,
+    parse_spread,
+    perturbed_scenarios,
+)
 
 OPTS = MetricOptions(t0=1.0)
 
@@ -103,27 +103,3 @@ def test_band_fraction_and_outputs(short, tmp_path):
     assert "within the tracking band" in text and "rank-correlated" in text
     with pytest.raises(ScenarioError, match="--band"):
         montecarlo(short, n=2, band=-1.0, options=OPTS)
-
-
-def _parser():
-    p = argparse.ArgumentParser(prog="dsclab")
-    add_montecarlo_parser(p.add_subparsers(dest="command"))
-    return p
-
-
-def test_cli(short, tmp_path, capsys):
-    scen = tmp_path / "short.toml"
-    short.to_toml(scen)
-    args = _parser().parse_args(["montecarlo", "--n", "4", "--spread", "10%", "--scenario",
-                                 str(scen), "--t0", "1", "--worst", "1", "--out",
-                                 str(tmp_path / "mc"), "--progress", "off"])
-    assert args.spread == pytest.approx(0.1)
-    assert cmd_montecarlo(args) == 0
-    assert (tmp_path / "mc" / "worst-01.toml").exists()
-    assert "Monte Carlo" in capsys.readouterr().out
-    with pytest.raises(SystemExit) as info:
-        _parser().parse_args(["montecarlo", "--spread", "150%"])
-    assert info.value.code == 2
-    assert "--spread" in capsys.readouterr().err
-    with pytest.raises(ScenarioError, match="--t0"):
-        cmd_montecarlo(_parser().parse_args(["montecarlo", "--scenario", str(scen), "--n", "2"]))

@@ -4,12 +4,17 @@ import json
 
 import numpy as np
 import pytest
-
 from dsclab.design.errors import ScenarioError
 from dsclab.design.scenario import Scenario
 from dsclab.verify.sim.metrics import MetricOptions
-from dsclab.verify.studies.remark5 import (FILES, PIECES, VERDICTS, Piece, judge,
-                                   remark5_study)
+from dsclab.verify.studies.remark5 import (
+    FILES,
+    PIECES,
+    VERDICTS,
+    Piece,
+    judge,
+    remark5_study,
+)
 
 X = np.array([0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0])
 NO = np.zeros(X.size, bool)

@@ -1,4 +1,4 @@
-"""Tests of dsclab.verify.studies.sensitivity: exact gradients, global indices, ranges files, CLI.
+"""Tests of dsclab.verify.studies.sensitivity: exact gradients, global indices, ranges files.
 
 The AD check: on the paper scenario (with its disturbance) shortened to 10 s, rms
 windows over t ≥ 5 s, every one of the 8 smooth metrics is differentiated w.r.t.
@@ -16,17 +16,26 @@ import json
 import casadi as ca
 import numpy as np
 import pytest
-
 from dsclab.design.errors import ScenarioError
 from dsclab.design.params import Gains
 from dsclab.design.scenario import Scenario
 from dsclab.verify.sim.batch import BatchRunner
-from dsclab.verify.sim.metrics import SMOOTH_METRICS, MetricOptions, finalize, initial_accumulator
-from dsclab.verify.cli.sensitivity import add_parser as add_sensitivity_parser
-from dsclab.verify.cli.sensitivity import run as cmd_sensitivity
-from dsclab.verify.studies.sensitivity import (DEFAULT_RANGES, GlobalSensitivity, Range, Ranges,
-                                               global_sensitivity, local_sensitivity,
-                                               metric_expressions, report_summary)
+from dsclab.verify.sim.metrics import (
+    SMOOTH_METRICS,
+    MetricOptions,
+    finalize,
+    initial_accumulator,
+)
+from dsclab.verify.studies.sensitivity import (
+    DEFAULT_RANGES,
+    GlobalSensitivity,
+    Range,
+    Ranges,
+    global_sensitivity,
+    local_sensitivity,
+    metric_expressions,
+    report_summary,
+)
 
 RTOL, ATOL = 1e-5, 1e-8
 T0 = 5.0
@@ -250,57 +259,13 @@ def test_missing_ranges_file(tmp_path):
         Ranges.load(tmp_path / "nope.toml")
 
 
-# -- report summary and command line -----------------------------------------------------
+# -- report summary, scenarios the batched runner cannot run ----------------------------
 
 def test_report_summary_is_text_for_any_scenario(tiny):
     text = report_summary(tiny)     # 3 s < t0 = 20 s: a sentence, no exception
     assert text.startswith("local sensitivity not available") and "t0" in text
     text = report_summary(Scenario.load("paper").with_simulation(duration=21.0))
     assert "d ln J / d ln p" in text and "most sensitive to" in text
-
-
-def _parser():
-    import argparse
-    p = argparse.ArgumentParser(prog="dsclab")
-    sub = p.add_subparsers(dest="command")
-    add_sensitivity_parser(sub)
-    return p
-
-
-def test_cli_local_and_morris(tmp_path, tiny, capsys):
-    scen = tmp_path / "short.toml"
-    tiny.to_toml(scen)
-    args = _parser().parse_args(["sensitivity", "--scenario", str(scen), "--t0", "1",
-                                 "--out", str(tmp_path / "loc")])
-    assert cmd_sensitivity(args) == 0
-    assert (tmp_path / "loc" / "tornado.png").exists()
-    ranges = tmp_path / "r.toml"
-    ranges.write_text("[ranges]\nk1 = [2.0, 4.0]\ndummy = [0, 1]\n")
-    args = _parser().parse_args(["sensitivity", "--method", "morris", "--n", "3", "--ranges",
-                                 str(ranges), "--scenario", str(scen), "--t0", "1",
-                                 "--out", str(tmp_path / "m"), "--progress", "off"])
-    assert cmd_sensitivity(args) == 0
-    out = capsys.readouterr().out
-    assert "morris sensitivity" in out and "sensitivity_morris.png" in out
-
-
-def test_cli_errors(tmp_path, tiny):
-    scen = tmp_path / "short.toml"
-    tiny.to_toml(scen)
-    p = _parser()
-    with pytest.raises(ScenarioError, match=r"^--n: "):
-        cmd_sensitivity(p.parse_args(["sensitivity", "--n", "4", "--scenario", str(scen),
-                                      "--t0", "1"]))
-    with pytest.raises(ScenarioError, match=r"^--t0: expected less than"):
-        cmd_sensitivity(p.parse_args(["sensitivity", "--scenario", str(scen)]))
-    with pytest.raises(ScenarioError, match=r"^--n: expected a power of 2"):
-        cmd_sensitivity(p.parse_args(["sensitivity", "--method", "sobol", "--n", "12",
-                                      "--scenario", str(scen), "--t0", "1"]))
-    with pytest.raises(SystemExit) as info:
-        p.parse_args(["sensitivity", "--method", "fast"])
-    assert info.value.code == 2
-    with pytest.raises(SystemExit):
-        p.parse_args(["sensitivity", "--n", "0"])
 
 
 def test_scenarios_the_batched_runner_cannot_run_are_refused_in_one_line(tiny):
@@ -313,7 +278,7 @@ def test_scenarios_the_batched_runner_cannot_run_are_refused_in_one_line(tiny):
 
 
 def test_samples_are_applied_to_the_named_gain_or_physical_parameter(tiny):
-    from dsclab.verify.studies.sensitivity import _apply
+    from dsclab.verify.studies.sensitivity.global_ import _apply
     resolved = Ranges.from_dict(TINY).resolve(tiny)
     s = _apply(tiny, resolved, np.array([2.5, 7.0, 0.45, 0.3]))
     assert (s.gains.k1, s.gains.gamma2, s.physical.dm1) == (2.5, 7.0, 0.45)

@@ -26,6 +26,7 @@ __all__ = ["BATCH", "check_batchable", "evaluate_in_batches"]
 
 #: Scenario evaluations per call of the batched runner (bounds the memory of the inputs).
 BATCH = 64
+
 # local columns and global ranges name a parameter by its bare name: no clashes
 assert not set(Gains.names()) & set(PhysicalParams.names())
 
@@ -64,7 +65,6 @@ def _check_metrics(metrics: Sequence[str], allowed: Sequence[str], what: str) ->
         raise ScenarioError("metrics", f"{what} ({', '.join(allowed)})",
                             bad[0] if bad else list(metrics))
     return metrics
-
 
 
 def evaluate_in_batches(scenarios: Sequence[Scenario], *, workers: int | None = None,

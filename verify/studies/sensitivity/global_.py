@@ -445,8 +445,10 @@ def global_sensitivity(scenario: Scenario, ranges: Ranges | str | Path | None = 
     problem = {"num_vars": len(resolved), "names": [r.name for r in resolved],
                "bounds": [r.bounds for r in resolved]}
     try:
-        from SALib.analyze import morris as morris_analyze, sobol as sobol_analyze
-        from SALib.sample import morris as morris_sample, sobol as sobol_sample
+        from SALib.analyze import morris as morris_analyze
+        from SALib.analyze import sobol as sobol_analyze
+        from SALib.sample import morris as morris_sample
+        from SALib.sample import sobol as sobol_sample
     except ImportError:
         raise ScenarioError("method", "SALib installed for the global methods "
                                       "(pip install SALib)", method) from None

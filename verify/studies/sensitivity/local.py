@@ -127,7 +127,6 @@ def _block(m: int) -> int:
     return 1 if m == 1 else ADJOINT_BLOCK
 
 
-
 def _prepared(scenario: Scenario, metrics: tuple, options: MetricOptions,
               workers: int | None) -> tuple[ca.Function, list]:
     """The (cached) sweep Function of ``scenario`` and its arguments."""
@@ -359,7 +358,6 @@ def local_sensitivity(scenario: Scenario, *, metrics: Sequence[str] = SMOOTH_MET
     point = np.asarray(args[2], dtype=float)[cols]
     return LocalSensitivity(scenario.name, metrics, names, J, point, G[:, cols], opts.t0,
                             scenario.simulation.duration, seconds, rollout)
-
 
 
 # --------------------------------------------------------------------------------------
