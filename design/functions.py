@@ -46,7 +46,7 @@ from .translate import lambdify_casadi, translate_chain
 __all__ = [
     "plant_function", "controller_function", "backstepping_function", "reference_function",
     "reference_derivatives",
-    "closed_loop_function", "controller_initial_state", "X_LAYOUT", "Y_LAYOUT",
+    "closed_loop_function", "controller_initial_state", "initial_state_function", "X_LAYOUT", "Y_LAYOUT",
     "N_X", "N_Y", "N_P", "lower_angle_differences",
 ]
 
@@ -268,11 +268,49 @@ def closed_loop_function(schedule: Schedule, options=None) -> ca.Function:
                        ["t", "X", "p", "tau_d"], ["Xdot", "Y"])
 
 
-def controller_initial_state(x1, x2, x3, ref, ahat0, gains) -> np.ndarray:
-    """xc(0) with x2f(0) = x̄2(0) of (16) and x3f(0) = x̄3(0) of (23).
+def initial_state_function(options=None) -> ca.Function:
+    """xc(0) as a CasADi Function of the measurement, the reference and the gains.
 
-    x̄2 does not depend on the filter states; x̄3 depends on ẋ2f through Φ1,
-    so it is evaluated with x2f(0) = x̄2(0), i.e. ẋ2f(0) = 0.
+    ``initial_state(x1[3], x2[2], x3[2], ref[6], ahat0[4], gains[17]) -> xc0[8]`` with
+    x2f(0) = x̄2(0) of (16) and x3f(0) = x̄3(0) of (23), the way the simulator and the
+    generated C start the filters.  x̄2 does not depend on the filter states; x̄3 depends
+    on ẋ2f through Φ1, so it is evaluated with x2f(0) = x̄2(0), i.e. ẋ2f(0) = 0.  Built
+    from :func:`controller_function` (called twice, symbolically), so it is
+    differentiable: a client's own rollout gets d/d(gains) through xc(0) right.
+
+    Parameters
+    ----------
+    options
+        :class:`~dsclab.design.scenario.ControllerOptions`; default the paper's
+        σ-modification (xc(0) does not depend on the adaptation law).
+
+    Examples
+    --------
+    >>> f = initial_state_function()
+    >>> f.name_in(), f.name_out()
+    (['x1', 'x2', 'x3', 'ref', 'ahat0', 'gains'], ['xc0'])
+    """
+    return _initial_state_function(*_key(options))
+
+
+@lru_cache(maxsize=8)
+def _initial_state_function(adaptation: str, consts: tuple) -> ca.Function:
+    f = _controller_function(adaptation, consts)
+    names = f.name_out()
+    x1, x2, x3 = ca.SX.sym("x1", 3), ca.SX.sym("x2", 2), ca.SX.sym("x3", 2)
+    ref, ahat0, gains = ca.SX.sym("ref", 6), ca.SX.sym("ahat0", 4), ca.SX.sym("gains", len(GAINS))
+    xbar2 = f(x1, x2, x3, ref, ca.vertcat(ca.SX.zeros(4), ahat0), gains)[names.index("xbar2")]
+    xbar3 = f(x1, x2, x3, ref, ca.vertcat(xbar2, ca.SX.zeros(2), ahat0), gains)[
+        names.index("xbar3")]
+    return ca.Function("initial_state", [x1, x2, x3, ref, ahat0, gains],
+                       [ca.vertcat(xbar2, xbar3, ahat0)],
+                       ["x1", "x2", "x3", "ref", "ahat0", "gains"], ["xc0"])
+
+
+def controller_initial_state(x1, x2, x3, ref, ahat0, gains) -> np.ndarray:
+    """xc(0) with x2f(0) = x̄2(0) of (16) and x3f(0) = x̄3(0) of (23), as numbers.
+
+    Evaluates :func:`initial_state_function`.
 
     Examples
     --------
@@ -283,13 +321,5 @@ def controller_initial_state(x1, x2, x3, ref, ahat0, gains) -> np.ndarray:
     >>> xc0.shape
     (8,)
     """
-    f = controller_function()
-    names = f.name_out()
-    ahat0 = np.asarray(ahat0, dtype=float)
-    xc = np.concatenate([np.zeros(4), ahat0])
-    out = f(x1, x2, x3, ref, xc, gains)
-    xbar2 = np.asarray(out[names.index("xbar2")]).ravel()
-    xc = np.concatenate([xbar2, np.zeros(2), ahat0])
-    out = f(x1, x2, x3, ref, xc, gains)
-    xbar3 = np.asarray(out[names.index("xbar3")]).ravel()
-    return np.concatenate([xbar2, xbar3, ahat0])
+    return np.asarray(initial_state_function()(x1, x2, x3, ref, ahat0, gains),
+                      dtype=float).ravel()
