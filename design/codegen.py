@@ -11,24 +11,38 @@ overwriting unless asked.
 Files:
 
 ``dsc_controller.c/.h``
+    ``dsc_controller_init`` (the controller state xc(0) of (16), (23)),
     ``dsc_controller_step`` (one sample period), ``dsc_controller_rhs``
     (continuous time) and ``dsc_controller_info`` (what the file was built
-    with).
+    with).  The header states the aliasing rule (checked here by
+    :func:`in_place_safe`), the return codes and thread safety (checked by
+    :func:`static_mutable_data` and :func:`returns_only_zero`).
 ``plant_rhs.c/.h`` (``with_plant``)
     ``plant_rhs``: the robot and motors (6)-(8).
 ``dsc_reference.c/.h``, ``closed_loop.c`` (``harness``)
     The reference robot (9) with the scenario's schedule, and a ``main``
     that runs the scenario without disturbance and writes a CSV.
+``*.casadi`` (``casadi_files``)
+    ``dsc_controller_step``, ``dsc_controller_init`` (and ``plant_rhs``)
+    written by ``casadi.Function.save``, for ``casadi.Function.load``
+    without dsclab.
+``README.md``
+    How to use the files, with a complete C example.
 ``Makefile``, ``CMakeLists.txt``
     Static library ``libdsc.a``, shared ``libdsc.so`` (for
     ``dsclab simulate --controller-lib``) and the harness; C99 and libm only.
+
+Every ``.c`` includes its own header; the sources compile without a
+warning under ``-Wall -Wextra -pedantic -Wmissing-prototypes
+-Wstrict-prototypes -Wshadow -Wconversion`` (see
+:mod:`dsclab.verify.sim.cbuild`).
 
 Examples
 --------
 >>> from dsclab.design.scenario import Scenario
 >>> g = render(Scenario.paper(), harness=True)
 >>> sorted(g.files)[:4]
-['CMakeLists.txt', 'Makefile', 'closed_loop.c', 'dsc_controller.c']
+['CMakeLists.txt', 'Makefile', 'README.md', 'closed_loop.c']
 >>> g.sha256 == render(Scenario.paper(), harness=True).sha256
 True
 """
@@ -39,6 +53,7 @@ import hashlib
 import os
 import re
 import tempfile
+import textwrap
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -46,18 +61,22 @@ from pathlib import Path
 import casadi as ca
 
 from .errors import ScenarioError
-from .discrete import (DISCRETIZATIONS, controller_info_function, controller_rhs_function,
-                       controller_step_function)
+from .discrete import (DISCRETIZATIONS, controller_info_function, controller_init_function,
+                       controller_rhs_function, controller_step_function)
 from .functions import plant_function, reference_function
 from .initial import initial_state
 from .params import Gains, PhysicalParams
 from .scenario import Scenario
 
 __all__ = ["render", "write", "Generated", "operation_count", "FileExistsInOutput",
-           "GAINS_MODES", "REALS"]
+           "GeneratedCodeError", "in_place_safe", "static_mutable_data", "returns_only_zero",
+           "GAINS_MODES", "REALS", "INTS", "ABI_EXTERNAL"]
 
 GAINS_MODES = ("baked", "runtime")
 REALS = ("double", "float")
+#: ``--int`` → the C type of ``casadi_int`` (int64 is CasADi's own type, which
+#: ``casadi.external`` and ``dsclab simulate --controller-lib`` need).
+INTS = {"int64": "long long int", "int32": "int32_t"}
 
 _INPUT_DOCS = {
     "x1": "[3] posture q = (x [m], y [m], theta [rad])",
@@ -89,11 +108,17 @@ _INPUT_DOCS = {
     "zr": "[3] (v_r [m/s], omega_r [rad/s], vdot_r [m/s^2]) of the schedule at t",
     "xr_dot": "[3] d(x_r, y_r, theta_r)/dt, (9)",
     "discretization": "[1] 1 = euler, 2 = rk4",
+    "ahat0": "[4] initial estimates ahat(0) (ahat1..ahat4 [-])",
+    "xc0": "[8] controller state xc(0) = (xbar2(0) of (16), xbar3(0) of (23), ahat0)",
 }
 
 
 class FileExistsInOutput(FileExistsError):
     """A file :func:`write` would create exists already (pass ``force=True``)."""
+
+
+class GeneratedCodeError(RuntimeError):
+    """CasADi's C output is not in the form the headers document (a CasADi change)."""
 
 
 @dataclass(frozen=True)
@@ -155,6 +180,75 @@ def operation_count(fn: ca.Function) -> dict:
             "transcendental": sum(op in trans for op in ops)}
 
 
+def in_place_safe(fn: ca.Function, input: str, output: str) -> bool:
+    """Whether generated C of SX ``fn`` may get the same array for ``input`` and ``output``.
+
+    CasADi's C code runs the instructions of an SX Function in order, reading
+    an input entry where the algorithm reads it and writing an output entry
+    where it is ready.  With ``res[j] == arg[i]`` (dense, same length), entry
+    ``n`` is one memory cell: the call may update in place exactly when no
+    instruction reads input entry ``n`` after output entry ``n`` is written.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> x = ca.SX.sym('x', 2)
+    >>> in_place_safe(ca.Function('f', [x], [2 * x], ['x'], ['y']), 'x', 'y')
+    True
+    >>> in_place_safe(ca.Function('swap', [x], [x[::-1]], ['x'], ['y']), 'x', 'y')
+    False
+    """
+    i, j = fn.index_in(input), fn.index_out(output)
+    n = fn.nnz_in(i)
+    if not (fn.sparsity_in(i).is_dense() and fn.sparsity_out(j).is_dense()
+            and fn.nnz_out(j) == n):
+        return False
+    last_read, first_write = [-1] * n, [None] * n
+    for k in range(fn.n_instructions()):
+        op = fn.instruction_id(k)
+        if op == ca.OP_INPUT and fn.instruction_input(k)[0] == i:
+            last_read[fn.instruction_input(k)[1]] = k
+        elif op == ca.OP_OUTPUT and fn.instruction_output(k)[0] == j:
+            e = fn.instruction_output(k)[1]
+            first_write[e] = k if first_write[e] is None else first_write[e]
+    return all(w is None or r < w for r, w in zip(last_read, first_write))
+
+
+_STATIC_DATA = re.compile(r"^[ \t]*static[ \t]+(?!const\b)[^(\n]*[;=\[][^\n]*", re.MULTILINE)
+
+
+def static_mutable_data(source: str) -> list[str]:
+    """Declarations of ``static`` data that is not ``const`` in C ``source`` (file scope or local).
+
+    Examples
+    --------
+    >>> static_mutable_data("static const int s[2] = {1, 2};\\nstatic double acc = 0;\\n")
+    ['static double acc = 0;']
+    >>> static_mutable_data("static int f(const double* x) { return 0; }")
+    []
+    """
+    return [m.group(0).strip() for m in _STATIC_DATA.finditer(source)]
+
+
+_BODY = re.compile(r"^static int (casadi_f\d+)\([^)]*\) \{(.*?)^\}", re.MULTILINE | re.DOTALL)
+
+
+def returns_only_zero(source: str) -> bool:
+    """Whether every generated function body (``casadi_f<n>``) in ``source`` only ``return 0;``.
+
+    Examples
+    --------
+    >>> returns_only_zero("static int casadi_f0(int mem) {\\n  return 0;\\n}\\n")
+    True
+    >>> returns_only_zero("static int casadi_f0(int mem) {\\n  if (mem) return 1;\\n"
+    ...                   "  return 0;\\n}\\n")
+    False
+    """
+    bodies = _BODY.findall(source)
+    return bool(bodies) and all(set(re.findall(r"\breturn\b([^;]*);", b)) == {" 0"}
+                                for _, b in bodies)
+
+
 _FUNC_DEF = re.compile(r"^((?:static |CASADI_SYMBOL_EXPORT )[^\n;]*?\b\w+)\(([^()]*)\)\s*\{",
                        re.MULTILINE)
 
@@ -169,17 +263,83 @@ def _silence_unused(source: str) -> str:
     return _FUNC_DEF.sub(fix, source)
 
 
-def _casadi_c(name: str, functions, real: str) -> tuple[str, str]:
-    """C source and header of ``functions`` in one file ``name.c``."""
+# CasADi's helpers (casadi_sq, casadi_fabs, ...) have external linkage and no prototype.
+_HELPER = re.compile(r"^(casadi_real|casadi_int|int|void) (casadi_\w+\()", re.MULTILINE)
+_LIBM = (r"(?<![\w.])(?:sin|cos|tan|asin|acos|atan2?|sinh|cosh|tanh|asinh|acosh|atanh|exp|expm1|"
+         r"log|log1p|log10|sqrt|cbrt|pow|fabs|floor|ceil|fmod|fmin|fmax|erf|hypot|copysign)\(")
+_DOUBLE_VALUED = re.compile(rf"\d\.|{_LIBM}")
+_ASSIGNMENT = re.compile(r"^([ \t]*(?:if \(res\[\d+\]!=0\) )?(?:a\d+|res\[\d+\]\[\d+\])=|"
+                         r"[ \t]*return )(.+);$", re.MULTILINE)
+
+
+def _float_casts(source: str) -> str:
+    """``(casadi_real)(...)`` around every right-hand side that is double (literal, libm).
+
+    The implicit double-to-float conversion made explicit: same values, and
+    ``-Wconversion`` has nothing to say.
+    """
+    def fix(m: re.Match) -> str:
+        rhs = m.group(2)
+        return f"{m.group(1)}(casadi_real)({rhs});" if _DOUBLE_VALUED.search(rhs) else m.group(0)
+    return _ASSIGNMENT.sub(fix, source)
+
+
+def _casadi_c(name: str, functions, real: str, int_type: str) -> tuple[str, str]:
+    """C source and header of ``functions`` in one file ``name.c``; the source includes the header."""
     with tempfile.TemporaryDirectory() as tmp:
         gen = ca.CodeGenerator(f"{name}.c", {"with_header": True, "casadi_real": real,
-                                             "verbose": False})
+                                             "casadi_int": INTS[int_type], "verbose": False})
         for f in functions:
             gen.add(f)
         gen.generate(tmp + os.sep)
         src = Path(tmp, f"{name}.c").read_text()
         hdr = Path(tmp, f"{name}.h").read_text()
+    cpp = "#ifdef __cplusplus"
+    if cpp not in src or cpp not in hdr:
+        raise GeneratedCodeError(f"{name}: no '{cpp}' block in CasADi's output")
+    src = src.replace(cpp, f'#include "{name}.h"\n\n{cpp}', 1)
+    if int_type == "int32":
+        hdr = hdr.replace(cpp, f"#include <stdint.h>\n\n{cpp}", 1)
+    src = _HELPER.sub(r"static \1 \2", src)
+    if name == "dsc_controller":
+        src, hdr = _with_abi(src, hdr)
+    if real == "float":
+        src = _float_casts(src)
     return _silence_unused(src), hdr
+
+
+#: ``dsc_controller_abi()`` of a library that ``casadi.external`` (``--controller-lib``) can
+#: call: 100 · sizeof(casadi_int) + sizeof(casadi_real) for int64 and double.
+ABI_EXTERNAL = 100 * 8 + 8
+
+
+def _with_abi(src: str, hdr: str) -> tuple[str, str]:
+    """Add ``int dsc_controller_abi(void)``: the type sizes this library was built with.
+
+    A loader checks it (through ctypes, whose ``int`` return is the same in every
+    build) before reading sparsity patterns as ``casadi_int`` arrays.
+
+    Examples
+    --------
+    >>> src = "/* code */" + chr(10) + "#ifdef __cplusplus" + chr(10) + "}"
+    >>> s, h = _with_abi(src, "int dsc_controller_init(void);")
+    >>> "int dsc_controller_abi(void);" in h, s.count("dsc_controller_abi(void)")
+    (True, 1)
+    """
+    decl = ("/* 100 * sizeof(casadi_int) + sizeof(casadi_real) of this build (808: int64 and double,\n"
+            "   what casadi.external and dsclab simulate --controller-lib need) */\n"
+            "int dsc_controller_abi(void);\n")
+    first = "int dsc_controller_init("
+    if first not in hdr:
+        raise GeneratedCodeError("dsc_controller: no dsc_controller_init declaration in the header")
+    hdr = hdr.replace(first, decl + first, 1)
+    body = ("CASADI_SYMBOL_EXPORT int dsc_controller_abi(void) {\n"
+            "  return (int)(100u * sizeof(casadi_int) + sizeof(casadi_real));\n}\n\n")
+    tail = "#ifdef __cplusplus\n}"
+    i = src.rfind(tail)
+    if i < 0:
+        raise GeneratedCodeError("dsc_controller: no closing extern \"C\" block in CasADi's output")
+    return src[:i] + body + src[i:], hdr
 
 
 def _doc_io(fn: ca.Function, indent: str = " *   ") -> str:
@@ -208,56 +368,81 @@ def _header(name: str, banner: str, doc: str, casadi_header: str) -> str:
             f"\n#endif /* {guard} */\n")
 
 
-def _c_array(values) -> str:
-    return "{" + ", ".join(repr(float(v)) for v in values) + "}"
+def _c_array(values, *, cast: bool = False) -> str:
+    """A C initializer; ``cast`` writes ``(casadi_real)v`` (float code, same rounding as before)."""
+    pre = "(casadi_real)" if cast else ""
+    return "{" + ", ".join(pre + repr(float(v)) for v in values) + "}"
 
 
-def _controller_doc(step, rhs, opts: dict, scenario: Scenario, stats: dict) -> str:
-    gains = opts["gains"]
-    lines = [
-        " * DSC controller of Section III-A: laws (10)-(27) translated from dsclab.symbolic.",
-        f" * Real type: casadi_real = {opts['real']}; integers: casadi_int.",
-        " *",
-        " * Calling convention (CasADi): f(arg, res, iw, w, mem) with arrays of pointers,",
-        " * no heap allocation. Work sizes: <f>_SZ_ARG, <f>_SZ_RES, <f>_SZ_IW, <f>_SZ_W",
-        " * (also from <f>_work()); this code needs no iw/w (sizes 0) and keeps every",
-        " * intermediate in local variables (stack).",
-        " *",
-        " * dsc_controller_step: one sample period h; discretization of the controller state",
-        f" *   = {opts['discretization']} "
-        + ("(xc_next = xc + h f(xc))" if opts["discretization"] == "euler" else
-           "(classical Runge-Kutta 4 on dxc/dt = f(xc))")
-        + " with the measurement and reference held over h;",
-        " *   u is the control at the start of the step (apply it for the whole period).",
-    ]
-    if gains == "baked":
-        lines.append(f" *   Gains and h = {scenario.simulation.dt!r} s are compiled in "
-                     f"(scenario '{scenario.name}'):")
-        for n, v in zip(Gains.names(), scenario.gains.vector()):
-            lines.append(f" *     {n} = {float(v)!r}")
+def _contract(opts: dict, stats: dict) -> dict:
+    """Aliasing, return-code and thread-safety sentences for the header and the README."""
+    types = f"casadi_real is {opts['real']}, casadi_int is {INTS[opts['int']]}"
+    if stats["in_place"]:
+        alias = ("dsc_controller_step may update the state in place: res[1] == arg[4] "
+                 "(xc_next == xc) is allowed; no entry of xc is read after the same entry of "
+                 "xc_next is written (checked when generated, tested in C). No other output may overlap an "
+                 "input or another output; dsc_controller_init's xc0 must not overlap its inputs.")
     else:
-        lines.append(" *   Gains and h are runtime inputs.")
-    lines += [_doc_io(step), " *",
-              f" *   {stats['step']['flops']} floating-point operations per call "
-              f"({stats['step']['transcendental']} of them sin/cos/atan/sqrt/pow).",
-              " *",
-              " * dsc_controller_rhs: continuous-time controller, for your own integrator.",
-              _doc_io(rhs), " *",
-              " * dsc_controller_info: no inputs; outputs gains[17] and h (NaN when runtime)",
-              " *   and the discretization code (1 = euler, 2 = rk4).",
-              " *",
-              " * Example (baked gains):",
-              " *   const casadi_real *arg[dsc_controller_step_SZ_ARG] = {x1, x2, x3, ref, xc};",
-              " *   casadi_real *res[dsc_controller_step_SZ_RES] = {u, xc_next};  (rest NULL)",
-              " *   casadi_int iw[dsc_controller_step_SZ_IW + 1];",
-              " *   casadi_real w[dsc_controller_step_SZ_W + 1];",
-              " *   if (dsc_controller_step(arg, res, iw, w, 0)) { error }"]
-    return "\n".join(lines)
+        alias = ("In-place update is NOT allowed: res[1] (xc_next) must not overlap arg[4] (xc), "
+                 "because the step reads entries of xc after it wrote them in xc_next; "
+                 "use a second array and copy. No output may overlap an input or another output.")
+    if stats["returns_zero"]:
+        ret = ("Every function returns 0: this code has no failure path (no solver, no "
+               "allocation, no check). In CasADi's convention nonzero means failure with the "
+               "outputs undefined, so test the value anyway. Non-finite inputs are not detected: "
+               "they give non-finite outputs and 0.")
+    else:
+        ret = "0 on success; nonzero means failure and the outputs are then undefined."
+    threads = ("No static or global mutable data (file-scope data are static const sparsity "
+               "patterns and string literals), no heap, no I/O; mem is ignored (pass 0) and the "
+               "checkout, release, incref and decref functions do nothing. Every function is "
+               "re-entrant and "
+               "may run concurrently in threads or interrupt handlers as long as each call has "
+               "its own arg/res pointer arrays, outputs and iw/w. libm (sin, cos, atan, sqrt) may "
+               "set errno.")
+    return {"types": types, "alias": alias, "returns": ret, "threads": threads}
+
+
+def _wrap(text: str, prefix: str, width: int = 92, *, hang: str | None = None) -> list[str]:
+    return textwrap.wrap(text, width, initial_indent=prefix,
+                         subsequent_indent=prefix + "  " if hang is None else hang,
+                         break_on_hyphens=False, break_long_words=False)
+
+
+def _md(label: str, text: str) -> str:
+    """A wrapped Markdown bullet."""
+    return "\n".join(_wrap(f"**{label}.** {text}", "- ", 94, hang="  "))
+
+
+def _controller_doc(fns: dict, opts: dict, scenario: Scenario, stats: dict) -> str:
+    c = _contract(opts, stats)
+    if opts["gains"] == "baked":
+        step_gains = [f" *   Gains and h = {scenario.simulation.dt!r} s are compiled in "
+                      f"(scenario '{scenario.name}'):"]
+        step_gains += [f" *     {n} = {float(v)!r}"
+                       for n, v in zip(Gains.names(), scenario.gains.vector())]
+    else:
+        step_gains = [" *   Gains and h are runtime inputs."]
+    return _template(
+        "dsc_controller_doc.in", TYPES=c["types"],
+        INIT_GAINS=("Gains compiled in (as for the step)." if opts["gains"] == "baked" else
+                    "Gains are an input (as for the step)."),
+        INIT_IO=_doc_io(fns["init"]), STEP_IO=_doc_io(fns["step"]), RHS_IO=_doc_io(fns["rhs"]),
+        DISCRETIZATION=opts["discretization"] + (
+            " (xc_next = xc + h f(xc))" if opts["discretization"] == "euler" else
+            " (classical Runge-Kutta 4 on dxc/dt = f(xc))"),
+        STEP_GAINS="\n".join(step_gains), FLOPS=stats["step"]["flops"],
+        TRANSCENDENTAL=stats["step"]["transcendental"],
+        ALIAS="\n".join(_wrap("Aliasing: " + c["alias"], " * ")),
+        RETURNS="\n".join(_wrap("Return codes: " + c["returns"], " * ")),
+        THREADS="\n".join(_wrap("Threads, interrupts, re-entrancy: " + c["threads"], " * ")),
+        XC_OUT="xc" if stats["in_place"] else "xc_next").rstrip("\n")
 
 
 def _simple_doc(title: str, fn) -> str:
     return "\n".join([f" * {title}", " * Calling convention as in dsc_controller.h (CasADi, "
-                      "no heap).", _doc_io(fn)])
+                      "no heap, returns 0, no mutable static data: re-entrant).",
+                      " * Outputs must not overlap inputs.", _doc_io(fn)])
 
 
 _TEMPLATES = Path(__file__).with_name("ctemplates")
@@ -267,15 +452,23 @@ def _template(name: str, **subs) -> str:
     text = (_TEMPLATES / name).read_text(encoding="utf-8")
     for k, v in subs.items():
         text = text.replace("@" + k + "@", str(v))
-    left = re.findall(r"@[A-Z_]+@", text)
+    left = re.findall(r"@[A-Z_0-9]+@", text)
     if left:
         raise RuntimeError(f"template {name}: unfilled {left}")
     return text
 
 
+def _check_options(gains: str, real: str, discretization: str, int_type: str) -> None:
+    for arg, value, allowed in (("gains", gains, GAINS_MODES), ("real", real, REALS),
+                                ("discretization", discretization, tuple(DISCRETIZATIONS)),
+                                ("int_type", int_type, tuple(INTS))):
+        if value not in allowed:
+            raise ValueError(f"{arg}: expected one of {', '.join(allowed)}, got {value!r}")
+
+
 def render(scenario: Scenario, *, gains: str = "baked", real: str = "double",
-           discretization: str = "rk4", with_plant: bool = False,
-           harness: bool = False) -> Generated:
+           discretization: str = "rk4", int_type: str = "int64", with_plant: bool = False,
+           harness: bool = False, casadi_files: bool = False) -> Generated:
     """Generate the C files for ``scenario`` (in memory).
 
     Parameters
@@ -289,24 +482,24 @@ def render(scenario: Scenario, *, gains: str = "baked", real: str = "double",
         ``"double"`` or ``"float"`` (single precision for microcontrollers).
     discretization
         ``"euler"`` or ``"rk4"`` for the controller state over one period.
+    int_type
+        ``"int64"`` or ``"int32"``: ``casadi_int`` (:data:`INTS`).
     with_plant
         Also ``plant_rhs.c/.h``.
     harness
         Also ``dsc_reference.c/.h`` and ``closed_loop.c`` (implies ``with_plant``).
+    casadi_files
+        Also ``dsc_controller_step.casadi``, ``dsc_controller_init.casadi``
+        (and ``plant_rhs.casadi`` with the plant): ``casadi.Function.save``
+        of the Functions the C code is generated from.
 
     Returns
     -------
     Generated
     """
-    if gains not in GAINS_MODES:
-        raise ValueError(f"gains: expected one of {', '.join(GAINS_MODES)}, got {gains!r}")
-    if real not in REALS:
-        raise ValueError(f"real: expected one of {', '.join(REALS)}, got {real!r}")
-    if discretization not in DISCRETIZATIONS:
-        raise ValueError(f"discretization: expected one of {', '.join(DISCRETIZATIONS)}, "
-                         f"got {discretization!r}")
+    _check_options(gains, real, discretization, int_type)
     with_plant = with_plant or harness
-    opts = {"gains": gains, "real": real, "discretization": discretization,
+    opts = {"gains": gains, "real": real, "discretization": discretization, "int": int_type,
             "with_plant": with_plant, "harness": harness}
     banner = _banner(scenario, opts)
     g = scenario.gains.vector() if gains == "baked" else None
@@ -315,39 +508,41 @@ def render(scenario: Scenario, *, gains: str = "baked", real: str = "double",
         raise ScenarioError("controller.kind", '"dsc" (codegen writes the DSC controller)',
                             scenario.controller.kind)
     options = scenario.controller
-    step = controller_step_function(discretization=discretization, gains=g, h=h, options=options)
-    rhs = controller_rhs_function(gains=g, options=options)
-    info = controller_info_function(discretization=discretization, gains=g, h=h)
-    stats = {"step": operation_count(step), "rhs": operation_count(rhs)}
+    fns = {"init": controller_init_function(gains=g, options=options),
+           "step": controller_step_function(discretization=discretization, gains=g, h=h,
+                                            options=options),
+           "rhs": controller_rhs_function(gains=g, options=options),
+           "info": controller_info_function(discretization=discretization, gains=g, h=h)}
+    stats = {"step": operation_count(fns["step"]), "init": operation_count(fns["init"]),
+             "rhs": operation_count(fns["rhs"]),
+             "in_place": in_place_safe(fns["step"], "xc", "xc_next")}
     files: dict = {}
-    src, hdr = _casadi_c("dsc_controller", [step, rhs, info], real)
+    src, hdr = _casadi_c("dsc_controller", [fns["init"], fns["step"], fns["rhs"], fns["info"]],
+                         real, int_type)
+    stats["returns_zero"] = returns_only_zero(src)
     files["dsc_controller.h"] = _header("dsc_controller", banner,
-                                        _controller_doc(step, rhs, opts, scenario, stats), hdr)
+                                        _controller_doc(fns, opts, scenario, stats), hdr)
     files["dsc_controller.c"] = banner + src
     sources = ["dsc_controller.c"]
+    saved = {"dsc_controller_step": fns["step"], "dsc_controller_init": fns["init"]}
     if with_plant:
-        plant = plant_function()
-        args = plant.sx_in()
-        plant = ca.Function("plant_rhs", args, plant(*args), plant.name_in(),
-                            plant.name_out(), {"cse": True})
-        stats["plant"] = operation_count(plant)
-        src, hdr = _casadi_c("plant_rhs", [plant], real)
-        files["plant_rhs.h"] = _header("plant_rhs", banner, _simple_doc(
-            "plant_rhs: robot kinematics (6), dynamics (7) and DC motors (8).", plant), hdr)
-        files["plant_rhs.c"] = banner + src
+        saved["plant_rhs"] = _one("plant_rhs", plant_function(), files, banner, real, int_type,
+                                  "plant_rhs: robot kinematics (6), dynamics (7) and DC motors (8).")
+        stats["plant"] = operation_count(saved["plant_rhs"])
         sources.append("plant_rhs.c")
     if harness:
-        ref = reference_function(scenario.reference)
-        args = ref.sx_in()
-        ref = ca.Function("dsc_reference", args, ref(*args), ref.name_in(), ref.name_out(),
-                          {"cse": True})
-        src, hdr = _casadi_c("dsc_reference", [ref], real)
-        files["dsc_reference.h"] = _header("dsc_reference", banner, _simple_doc(
-            f"dsc_reference: reference robot (9) driven by the schedule of scenario "
-            f"'{scenario.name}'.", ref), hdr)
-        files["dsc_reference.c"] = banner + src
+        _one("dsc_reference", reference_function(scenario.reference), files, banner, real,
+             int_type, f"dsc_reference: reference robot (9) driven by the schedule of scenario "
+                       f"'{scenario.name}'.")
         sources.append("dsc_reference.c")
         files["closed_loop.c"] = banner + _harness(scenario, gains, real)
+    mutable = [m for n in sources for m in static_mutable_data(files[n])]
+    if mutable:  # the headers promise re-entrancy
+        raise GeneratedCodeError(f"static mutable data in generated C: {mutable}")
+    if casadi_files:
+        files.update(_saved(saved))
+    files["README.md"] = _readme(scenario, opts, stats, sorted([*files, "Makefile",
+                                                                "CMakeLists.txt"]))
     files["Makefile"] = _template("Makefile.in", SOURCES=" ".join(sources),
                                   RUN="closed_loop.csv" if harness else "",
                                   HARNESS="closed_loop" if harness else "")
@@ -355,23 +550,113 @@ def render(scenario: Scenario, *, gains: str = "baked", real: str = "double",
         "CMakeLists.txt.in", SOURCES=" ".join(sources),
         HARNESS=("add_executable(closed_loop closed_loop.c)\n"
                  "target_link_libraries(closed_loop PRIVATE dsc)\n") if harness else "")
-    return Generated(files, opts, stats)
+    return Generated(files, {**opts, "casadi_files": casadi_files}, stats)
+
+
+def _one(name: str, fn: ca.Function, files: dict, banner: str, real: str, int_type: str,
+         title: str) -> ca.Function:
+    """``fn`` renamed ``name`` (with CSE) into ``files`` as ``name.c/.h``; returns it."""
+    args = fn.sx_in()
+    fn = ca.Function(name, args, fn(*args), fn.name_in(), fn.name_out(), {"cse": True})
+    src, hdr = _casadi_c(name, [fn], real, int_type)
+    files[f"{name}.h"] = _header(name, banner, _simple_doc(title, fn), hdr)
+    files[f"{name}.c"] = banner + src
+    return fn
+
+
+def _saved(functions: dict) -> dict:
+    """``name.casadi`` → text of ``casadi.Function.save`` (ASCII, the same for the same Function)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, fn in functions.items():
+            path = Path(tmp, f"{name}.casadi")
+            fn.save(str(path))
+            out[path.name] = path.read_bytes().decode("ascii")
+    return out
+
+
+_FILE_DOCS = {
+    "dsc_controller.h": "the API: every input and output with units, aliasing, return codes",
+    "dsc_controller.c": "`dsc_controller_init`, `dsc_controller_step`, `dsc_controller_rhs`, "
+                        "`dsc_controller_info`",
+    "plant_rhs.h": "`plant_rhs`: the robot and motors (6)-(8)",
+    "plant_rhs.c": "its code",
+    "dsc_reference.h": "`dsc_reference`: the reference robot (9) with the scenario's schedule",
+    "dsc_reference.c": "its code",
+    "closed_loop.c": "the scenario in C without disturbance, writing `closed_loop.csv`",
+    "dsc_controller_step.casadi": "`casadi.Function.save` of the step",
+    "dsc_controller_init.casadi": "`casadi.Function.save` of the initial state",
+    "plant_rhs.casadi": "`casadi.Function.save` of the plant",
+    "Makefile": "`make`: `libdsc.a`, `libdsc.so` (and runs the harness)",
+    "CMakeLists.txt": "`cmake -S . -B build && cmake --build build`",
+    "MANIFEST.sha256": "`sha256sum -c MANIFEST.sha256` checks every file",
+}
+
+
+def _readme(scenario: Scenario, opts: dict, stats: dict, names: list) -> str:
+    baked, flt = opts["gains"] == "baked", opts["real"] == "float"
+    lit = (lambda v: f"{float(v)!r}f") if flt else (lambda v: repr(float(v)))
+    dt = scenario.simulation.dt
+    gains = "" if baked else "\n".join([
+        *_wrap("const casadi_real gains[17] = {" + ", ".join(lit(v) for v in
+                                                            scenario.gains.vector()) + "};",
+               "  ", 92, hang="      "),
+        f"  const casadi_real h = {lit(dt)}; /* s: call dsc_controller_step every h */", ""])
+    inplace = stats["in_place"]
+    c = _contract(opts, stats)
+    casadi = [n for n in names if n.endswith(".casadi")]
+    if casadi:
+        cas = ("`" + "`, `".join(casadi) + "` hold the CasADi Functions the C code is generated "
+               f"from (written by `casadi.Function.save`, CasADi {ca.__version__}). Load them "
+               "without dsclab:\n\n```python\nimport casadi\nstep = casadi.Function.load("
+               "\"dsc_controller_step.casadi\")\nprint(step)   # inputs and outputs as in "
+               "dsc_controller.h\n```\n")
+    else:
+        cas = "Not written; `dsclab codegen --casadi` adds them.\n"
+    files = "\n".join(f"| `{n}` | {_FILE_DOCS.get(n, '')} |" for n in [*names, "MANIFEST.sha256"]
+                      if n != "README.md")
+    o = ", ".join(f"{k}={v}" for k, v in opts.items())
+    return _template(
+        "README.md.in", SCENARIO=scenario.name,
+        GENERATED=f"Generated by dsclab {metadata.version('dsclab')} with CasADi "
+                  f"{ca.__version__} ({o}).",
+        FILES=files, H=repr(float(dt)), AHAT0="{" + ", ".join(lit(v) for v in
+                                                           scenario.initial.ahat) + "}",
+        GAINS=gains,
+        INIT_ARGS="x1, x2, x3, ref, ahat0" + ("" if baked else ", gains"),
+        STEP_ARGS="x1, x2, x3, ref, xc" + ("" if baked else ", gains, &h"),
+        STEP_RES="u, xc" if inplace else "u, xc_next",
+        RES_NOTE="xc in place; NULL outputs are skipped" if inplace else
+                 "NULL outputs are skipped",
+        XC_NEXT="" if inplace else ", xc_next[8]",
+        COPY="" if inplace else "    memcpy(xc, xc_next, sizeof xc);\n",
+        STRING_H="" if inplace else "#include <string.h>\n",
+        ALIAS=_md("Aliasing", c["alias"]), RETURNS=_md("Return codes", c["returns"]),
+        THREADS=_md("Threads, interrupts, re-entrancy", c["threads"]),
+        TYPES=_md("Types", f"`casadi_real` is `{opts['real']}` and `casadi_int` is "
+                  f"`{INTS[opts['int']]}` (`dsclab codegen --real`, `--int`); do not define "
+                  "`casadi_real` or `casadi_int` yourself before including the header. "
+                  "`dsclab simulate --controller-lib libdsc.so` (through `casadi.external`) "
+                  "needs `--real double --int int64`, CasADi's own types."),
+        CASADI=cas)
 
 
 def _harness(scenario: Scenario, gains: str, real: str) -> str:
-    X0 = initial_state(scenario)  # the simulator's X(0)
-    z0, xc0 = X0[:10], X0[10:]
+    X0 = initial_state(scenario)  # the simulator's X(0); xc(0) comes from dsc_controller_init
+    cast = real == "float"
     if gains == "runtime":
-        gain_decl = f"static const casadi_real GAINS[17] = {_c_array(scenario.gains.vector())};\n"
-        step_args = "x1, x2, x3, ref, xc, GAINS, &H"
+        gain_decl = ("static const casadi_real GAINS[17] = "
+                     f"{_c_array(scenario.gains.vector(), cast=cast)};\n")
+        step_args, init_args = "x1, x2, x3, ref, xc, GAINS, &H", "x1, x2, x3, ref, AHAT0, GAINS"
     else:
         gain_decl = ""
-        step_args = "x1, x2, x3, ref, xc"
+        step_args, init_args = "x1, x2, x3, ref, xc", "x1, x2, x3, ref, AHAT0"
     return _template(
         "closed_loop.c.in", N_STEPS=scenario.simulation.n_steps,
-        H=repr(float(scenario.simulation.dt)),
-        PHYS=_c_array(scenario.physical.vector()), GAIN_DECL=gain_decl,
-        Z0=_c_array(z0), XC0=_c_array(xc0), STEP_ARGS=step_args,
+        H=("(casadi_real)" if cast else "") + repr(float(scenario.simulation.dt)),
+        PHYS=_c_array(scenario.physical.vector(), cast=cast), GAIN_DECL=gain_decl,
+        Z0=_c_array(X0[:10], cast=cast), AHAT0=_c_array(scenario.initial.ahat, cast=cast),
+        STEP_ARGS=step_args, INIT_ARGS=init_args,
         FMT="%.17g" if real == "double" else "%.9g", SCENARIO=scenario.name)
 
 

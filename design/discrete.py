@@ -23,6 +23,12 @@ With baked gains, the ``gains`` and ``h`` inputs are gone (compiled-in
 constants).  The diagnostic outputs after ``xc_next`` are the signals at
 the start of the step; generated C skips every output whose pointer is NULL.
 
+:func:`controller_init_function` starts the step: ``dsc_controller_init(x1,
+x2, x3, ref, ahat0[4], gains[17]) -> xc0[8]`` is
+:func:`dsclab.design.functions.initial_state_function` (x2f(0) = x̄2(0) of
+(16), x3f(0) = x̄3(0) of (23)) under the step's name, its gains baked the
+same way.
+
 Examples
 --------
 >>> f = controller_step_function(discretization="euler")
@@ -40,11 +46,13 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from .functions import N_P, N_X, X_LAYOUT, controller_function, plant_function, reference_function
+from .functions import (N_P, N_X, X_LAYOUT, controller_function, initial_state_function,
+                        plant_function, reference_function)
 from .schedule import Schedule
 
 __all__ = ["rk4", "DISCRETIZATIONS", "controller_step_function", "controller_rhs_function",
-           "controller_info_function", "sampled_step_function", "STEP_OUTPUTS"]
+           "controller_init_function", "controller_info_function", "sampled_step_function",
+           "STEP_OUTPUTS"]
 
 #: Controller discretizations, with the integer code stored in generated libraries.
 DISCRETIZATIONS = {"euler": 1, "rk4": 2}
@@ -177,6 +185,36 @@ def controller_step_function(*, discretization: str = "rk4",
     if (gains is None) != (h is None):
         raise ValueError("gains, h: give both (baked) or neither (runtime inputs)")
     return _bake(_runtime_step(discretization, name, options), gains, h, name)
+
+
+def controller_init_function(*, gains: Sequence[float] | None = None,
+                             name: str = "dsc_controller_init", options=None) -> ca.Function:
+    """The controller state to start the step from: ``(x1, x2, x3, ref, ahat0[, gains]) -> xc0``.
+
+    :func:`~dsclab.design.functions.initial_state_function` (what the
+    simulator starts from) renamed, with ``gains`` compiled in when given,
+    exactly as :func:`controller_step_function` bakes them; it has no ``h``.
+
+    Parameters
+    ----------
+    gains
+        :meth:`Gains.vector` to compile in, or None for a ``gains`` input.
+    name
+        Name of the Function (and of the C symbol).
+    options
+        :class:`~dsclab.design.scenario.ControllerOptions`.
+
+    Examples
+    --------
+    >>> from dsclab.design import Gains
+    >>> f = controller_init_function(gains=Gains.paper().vector())
+    >>> f.name_in(), f.name_out()
+    (['x1', 'x2', 'x3', 'ref', 'ahat0'], ['xc0'])
+    """
+    f = initial_state_function(options)
+    args = [ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate(f.name_in())]
+    fn = ca.Function(name, args, f.call(args), f.name_in(), f.name_out(), {"cse": True})
+    return _bake(fn, gains, None, name)
 
 
 def controller_info_function(*, discretization: str, gains: Sequence[float] | None,

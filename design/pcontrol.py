@@ -1,362 +1,320 @@
-"""The closed loop as python-control input/output systems, built on the compiled CasADi functions.
+"""The closed loop as a python-control system, built on the compiled CasADi functions.
 
-Three :class:`control.NonlinearIOSystem` blocks with named signals, whose
-update and output functions call the plant, controller and reference
-Functions of :mod:`dsclab.design.functions` compiled to C once (by
-:func:`dsclab.design.compile.compiled`, imported when a system is first built, so
-that importing this module compiles nothing):
+:func:`closed_loop_system` returns a :class:`ClosedLoopSystem`: a
+:class:`control.InterconnectedSystem` (a subclass, so
+:func:`control.input_output_response`, :func:`control.linearize`,
+:func:`control.find_eqpt` and the rest take it as it is) of the three blocks
+of :mod:`dsclab.design.pcontrol_blocks` (re-exported here): the plant
+``robot``, the controller ``dsc`` (or ``backstepping``) and the reference
+robot ``reference``, connected by signal name.
 
-``robot`` (:func:`robot_system`)
-    states ``x, y, theta, v1, v2, ia1, ia2`` (x1, x2, x3 of (6)-(8));
-    inputs ``u1, u2, tau_d1, tau_d2``; outputs the states.
-``dsc`` (:func:`dsc_system`)
-    states ``x2f1, x2f2, x3f1, x3f2, ahat1 .. ahat4`` (filters (16), (23),
-    estimates (15), (22), (27)); inputs the measurement ``x .. ia2`` and the
-    reference ``x_r, y_r, theta_r, v_r, omega_r, vdot_r``; outputs
-    ``u1, u2`` of (26) and ``S11, S12, Sbar13`` of (10).
-``reference`` (:func:`reference_system`)
-    states ``x_r, y_r, theta_r`` of (9); no inputs (time-varying through
-    ``t``, by the scenario's schedule); outputs the states and
-    ``v_r, omega_r, vdot_r``.
+Signals
+    inputs ``tau_d1, tau_d2`` (the disturbance torques); outputs
+    :data:`DSC_OUTPUTS` ``u1, u2, S11, S12, Sbar13``; states named
+    ``<block>_<state>`` (``robot_x``, ``dsc_ahat1``, ``reference_theta_r``),
+    in the order python-control gives them (block by block).  A response of
+    :func:`control.input_output_response` is a :class:`control.TimeResponseData`
+    with these labels: ``resp.outputs['S11']``, ``resp.states['dsc_ahat1']``.
+Parameters
+    every gain (:data:`GAIN_PARAMS`: ``k1 .. k5, gamma1 .. gamma4,
+    sigma1 .. sigma4, tau2, tau3, delta1, delta2``) and physical parameter
+    (:data:`PHYSICAL_PARAMS`) is a scalar python-control parameter, default
+    the scenario's value: ``params={'k2': 6.0}`` runs the controller with
+    k2 = 6.  An unknown name or a value that is not a finite real number
+    raises :class:`~dsclab.design.errors.ScenarioError` (a
+    :class:`ValueError`) naming it, whichever python-control function gets
+    the ``params``.
+Initial state
+    :attr:`ClosedLoopSystem.x0` is X(0) of
+    :func:`dsclab.design.initial.initial_state`, already in the system's
+    state order; :meth:`ClosedLoopSystem.initial_state` takes changes by
+    state label or block name, or a whole vector, and checks its length.
 
-:func:`closed_loop_system` connects them with :func:`control.interconnect`
-(signals are matched by name; ``tau_d1, tau_d2`` stay external inputs;
-outputs ``u1, u2, S11, S12, Sbar13``) and :func:`simulate_with_control` runs
-:func:`control.input_output_response` on it — an independent integrator
-(SciPy's ``solve_ivp``) for the same model as
-:func:`dsclab.verify.sim.simulation.simulate`.
+:func:`simulate_with_control` runs the loop with
+:func:`control.input_output_response` — an independent integrator (SciPy's
+``solve_ivp``) for the same model as :func:`dsclab.verify.simulate` — and
+returns a :class:`ControlTrace`.
 
-``controller="backstepping"`` puts the backstepping baseline
-(:func:`backstepping_controller_system`, block ``backstepping``, same
-states, outputs and the DSC inputs plus ``omegadot_r, vddot_r, omegaddot_r,
-vdddot_r``) in place of ``dsc``; the reference block then also outputs those
-derivatives of the schedule (:data:`REFERENCE_DERIVATIVES`, from
-:func:`~dsclab.design.functions.reference_derivatives`, the schedule's
-expressions differentiated by SymPy).  Both controllers use the adaptation
-law of ``scenario.controller``.
-
-python-control resolves the blocks' outputs by iterating from all internal
-signals at zero; both controllers are finite there (the backstepping chain
-evaluates the derivatives of α2's sinc by their series near 0).
+``controller="backstepping"`` puts the backstepping baseline in place of
+``dsc``; the reference block then also outputs the derivatives of the
+schedule it needs (:data:`REFERENCE_DERIVATIVES`).  Both controllers use the
+adaptation law of ``scenario.controller``.
 
 Examples
 --------
+>>> import control
 >>> from dsclab.design.scenario import Scenario
 >>> cl = closed_loop_system(Scenario.load('paper-noise-free'))
->>> cl.system.input_labels, cl.system.output_labels
-(['tau_d1', 'tau_d2'], ['u1', 'u2', 'S11', 'S12', 'Sbar13'])
->>> cl.system.nstates, cl.x0[:3].tolist()
+>>> isinstance(cl, control.InterconnectedSystem), cl.input_labels, cl.output_labels
+(True, ['tau_d1', 'tau_d2'], ['u1', 'u2', 'S11', 'S12', 'Sbar13'])
+>>> cl.nstates, cl.x0[:3].tolist()
 (18, [1.5, 1.5, 1.5707963267948966])
+>>> p = {'k2': 6.0}
+>>> resp = control.input_output_response(cl, [0.0, 0.5, 1.0], 0.0, cl.initial_state(params=p),
+...                                      params=p)
+>>> resp.outputs['S11'].round(3).tolist()
+[0.5, 0.483, 0.429]
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
-from dataclasses import dataclass, field
-from functools import lru_cache
+from dataclasses import dataclass
+from typing import Any, Mapping
 
-import casadi as ca
+import control
 import numpy as np
 
-from .functions import (backstepping_function, controller_function, plant_function,
-                        reference_derivatives, reference_function)
-from .initial import initial_state
-from .scenario import ControllerOptions, Scenario
-from .schedule import Schedule
+from .errors import ScenarioError
+from .initial import initial_state as _layout_initial_state
+from .pcontrol_blocks import (CONTROLLERS, DSC_OUTPUTS, DSC_STATES, GAIN_PARAMS,
+                              PHYSICAL_PARAMS, REFERENCE_DERIVATIVES, REFERENCE_OUTPUTS,
+                              REFERENCE_STATES, ROBOT_INPUTS, ROBOT_STATES,
+                              backstepping_controller_system, check_param, dsc_system,
+                              reference_system, robot_system)
+from .scenario import Scenario
 
 __all__ = [
     "ROBOT_STATES", "ROBOT_INPUTS", "DSC_STATES", "REFERENCE_STATES", "REFERENCE_OUTPUTS",
-    "REFERENCE_DERIVATIVES", "DSC_OUTPUTS", "CONTROLLERS", "ClosedLoopSystem",
-    "ControlTrace", "robot_system", "dsc_system", "backstepping_controller_system",
-    "reference_system", "closed_loop_system", "simulate_with_control",
+    "REFERENCE_DERIVATIVES", "DSC_OUTPUTS", "CONTROLLERS", "GAIN_PARAMS", "PHYSICAL_PARAMS",
+    "PARAMS", "ClosedLoopSystem", "ControlTrace", "robot_system", "dsc_system",
+    "backstepping_controller_system", "reference_system", "closed_loop_system",
+    "simulate_with_control",
 ]
 
-#: Signal names of the robot block (states = outputs) and its inputs.
-ROBOT_STATES = ("x", "y", "theta", "v1", "v2", "ia1", "ia2")
-ROBOT_INPUTS = ("u1", "u2", "tau_d1", "tau_d2")
-#: States of the DSC block, ordered as ``xc`` of the controller Function.
-DSC_STATES = ("x2f1", "x2f2", "x3f1", "x3f2", "ahat1", "ahat2", "ahat3", "ahat4")
-#: Outputs of the DSC block: u of (26) and S1 = (S11, S12, S̄13) of (10).
-DSC_OUTPUTS = ("u1", "u2", "S11", "S12", "Sbar13")
-#: States and outputs of the reference robot (9).
-REFERENCE_STATES = ("x_r", "y_r", "theta_r")
-REFERENCE_OUTPUTS = REFERENCE_STATES + ("v_r", "omega_r", "vdot_r")
-#: Extra outputs of the reference block for backstepping: ``ref_hi = (ω̇_r, v̈_r, ω̈_r, v⃛_r)``.
-REFERENCE_DERIVATIVES = ("omegadot_r", "vddot_r", "omegaddot_r", "vdddot_r")
-#: Controllers :func:`closed_loop_system` can build.
-CONTROLLERS = ("dsc", "backstepping")
+#: Every parameter of the closed loop: the gains, then the physical parameters.
+PARAMS = GAIN_PARAMS + PHYSICAL_PARAMS
 
 
-# --- compiled pieces ---------------------------------------------------------------------
-
-def _split_controller(f: ca.Function, kind: str) -> tuple[ca.Function, ca.Function]:
-    """``f`` split into ``<kind>_xdot -> xc_dot`` and ``<kind>_out -> (u, S1)``.
-
-    python-control calls the update and the output function separately; each
-    compiled piece evaluates only what it returns.
-    """
-    args = [ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate(f.name_in())]
-    res = dict(zip(f.name_out(), f(*args)))
-    xdot = ca.Function(f"{kind}_xdot", args, [res["xc_dot"]], f.name_in(), ["xc_dot"])
-    out = ca.Function(f"{kind}_out", args, [ca.vertcat(res["u"], res["S1"])], f.name_in(),
-                      ["y"])
-    return xdot, out
-
-
-@lru_cache(maxsize=1)
-def _compiled_plant() -> _Fast:
-    from .compile import compiled  # lazily: only when a system is built
-
-    return _Fast(compiled([plant_function()], tag="pcontrol_plant")["plant"])
-
-
-@lru_cache(maxsize=8)
-def _compiled_controller(options: ControllerOptions) -> tuple[_Fast, _Fast]:
-    from .compile import compiled
-
-    kind = options.kind
-    f = controller_function(options) if kind == "dsc" else backstepping_function(options)
-    lib = compiled(list(_split_controller(f, kind)), tag=f"pcontrol_{kind}")
-    return _Fast(lib[f"{kind}_xdot"]), _Fast(lib[f"{kind}_out"])
-
-
-@lru_cache(maxsize=8)
-def _compiled_reference(schedule: Schedule) -> tuple[_Fast, _Fast]:
-    from .compile import compiled
-
-    lib = compiled([reference_function(schedule), reference_derivatives(schedule)],
-                   tag="pcontrol_ref")
-    return _Fast(lib["reference"]), _Fast(lib["ref_hi"])
-
-
-class _Fast:
-    """Call a CasADi Function on NumPy vectors through a bound ``FunctionBuffer``.
-
-    Binding the argument and result arrays once avoids converting every
-    argument to ``DM`` on each call (python-control calls these functions a
-    few times per right-hand side).  Returns fresh copies of the results.
-    """
-
-    def __init__(self, f: ca.Function):
-        self.args = [np.zeros(f.numel_in(i)) for i in range(f.n_in())]
-        self.res = [np.zeros(f.numel_out(i)) for i in range(f.n_out())]
-        self._buf, self._eval = f.buffer()
-        for i, a in enumerate(self.args):
-            self._buf.set_arg(i, memoryview(a))
-        for i, r in enumerate(self.res):
-            self._buf.set_res(i, memoryview(r))
-        self.name = f.name()
-
-    def __call__(self, *args) -> list[np.ndarray]:
-        for dst, src in zip(self.args, args):
-            dst[:] = src
-        self._eval()
-        if self._buf.ret() != 0:
-            raise RuntimeError(f"CasADi function {self.name} returned error code "
-                               f"{self._buf.ret()}")
-        return [r.copy() for r in self.res]
-
-
-# --- blocks ------------------------------------------------------------------------------
-
-def robot_system(scenario: Scenario, *, name: str = "robot"):
-    """The electrically driven robot (6)-(8) with the scenario's physical parameters.
-
-    Parameters
-    ----------
-    scenario
-        Supplies :attr:`Scenario.physical` (default of the ``phys`` parameter).
-    name
-        System name in an interconnection.
-
-    Returns
-    -------
-    control.NonlinearIOSystem
-        States and outputs :data:`ROBOT_STATES`, inputs :data:`ROBOT_INPUTS`;
-        parameter ``phys`` (22 values, :meth:`PhysicalParams.vector`).
+class _LabelIndex(dict):
+    """python-control's ``state_index`` (label → index), also callable as ``state_index(label)``.
 
     Examples
     --------
-    >>> from dsclab.design.scenario import Scenario
-    >>> sys = robot_system(Scenario.paper())
-    >>> sys.state_labels == list(ROBOT_STATES), sys.input_labels
-    (True, ['u1', 'u2', 'tau_d1', 'tau_d2'])
-    >>> sys.dynamics(0.0, np.zeros(7), [1.0, 1.0, 0.0, 0.0])[5:].round(3).tolist()
-    [20.833, 20.833]
+    >>> idx = _LabelIndex({'robot_x': 0})
+    >>> idx['robot_x'], idx('robot_x')
+    (0, 0)
     """
-    import control
 
-    plant = _compiled_plant()
-
-    def update(t, x, u, params):
-        out = plant(x[0:3], x[3:5], x[5:7], u[0:2], u[2:4], params["phys"])
-        return np.concatenate(out)
-
-    return control.nlsys(update, None, inputs=list(ROBOT_INPUTS), outputs=list(ROBOT_STATES),
-                         states=list(ROBOT_STATES), name=name,
-                         params={"phys": scenario.physical.vector()})
+    def __call__(self, label: str) -> int:
+        try:
+            return self[label]
+        except KeyError:
+            raise ScenarioError("state label", f"one of {', '.join(self)}", label) from None
 
 
-def _controller_system(scenario: Scenario, kind: str, name: str):
-    import control
-
-    options = dataclasses.replace(scenario.controller, kind=kind)
-    xdot_fn, out_fn = _compiled_controller(options)
-    params = {"gains": scenario.gains.vector()}
-    inputs = ROBOT_STATES + REFERENCE_OUTPUTS
-    if kind == "dsc":
-        def args(xc, u, params):
-            return u[0:3], u[3:5], u[5:7], u[7:13], xc, params["gains"]
-    else:
-        inputs += REFERENCE_DERIVATIVES
-        params["phys"] = scenario.physical.vector()
-
-        def args(xc, u, params):
-            return (u[0:3], u[3:5], u[5:7], u[7:13], xc, params["gains"], u[13:17],
-                    params["phys"])
-
-    def update(t, xc, u, params):
-        return xdot_fn(*args(xc, u, params))[0]
-
-    def output(t, xc, u, params):
-        return out_fn(*args(xc, u, params))[0]
-
-    return control.nlsys(update, output, inputs=list(inputs), outputs=list(DSC_OUTPUTS),
-                         states=list(DSC_STATES), name=name, params=params)
+def _connections(syslist) -> list[list[str]]:
+    """Each block input fed by the block outputs of the same name (as ``interconnect`` matches)."""
+    found = []
+    for dst in syslist:
+        for sig in dst.input_labels:
+            src = [f"{s.name}.{sig}" for s in syslist if sig in s.output_labels]
+            if src:
+                found.append([f"{dst.name}.{sig}", *src])
+    return found
 
 
-def dsc_system(scenario: Scenario, *, name: str = "dsc"):
-    """The adaptive DSC controller (10)-(27) with the scenario's gains and adaptation law.
-
-    Parameters
-    ----------
-    scenario
-        Supplies :attr:`Scenario.gains` (default of the ``gains`` parameter)
-        and the adaptation scheme of :attr:`Scenario.controller` (its
-        ``kind`` is ignored: this is always the DSC controller).
-    name
-        System name in an interconnection.
-
-    Returns
-    -------
-    control.NonlinearIOSystem
-        States :data:`DSC_STATES`; inputs :data:`ROBOT_STATES` followed by
-        :data:`REFERENCE_OUTPUTS`; outputs :data:`DSC_OUTPUTS` (with direct
-        feedthrough); parameter ``gains`` (17 values, :meth:`Gains.vector`).
-
-    Examples
-    --------
-    >>> from dsclab.design.scenario import Scenario
-    >>> sys = dsc_system(Scenario.paper())
-    >>> sys.ninputs, sys.output_labels
-    (13, ['u1', 'u2', 'S11', 'S12', 'Sbar13'])
-    >>> meas = [0, 0, 0, 0, 0, 0, 0]; ref = [1.0, 0, 0, 0, 0, 0]
-    >>> sys.output(0.0, np.zeros(8), meas + ref)[2:].tolist()    # S1 = (1, 0, 0)
-    [1.0, 0.0, 0.0]
-    """
-    return _controller_system(scenario, "dsc", name)
+def _layout_labels(controller: str) -> tuple[str, ...]:
+    """Interconnect state labels in ``X_LAYOUT`` order (x1, x2, x3, xr, xc)."""
+    return (tuple(f"robot_{s}" for s in ROBOT_STATES)
+            + tuple(f"reference_{s}" for s in REFERENCE_STATES)
+            + tuple(f"{controller}_{s}" for s in DSC_STATES))
 
 
-def backstepping_controller_system(scenario: Scenario, *, name: str = "backstepping"):
-    """The backstepping baseline (:func:`~dsclab.design.functions.backstepping_function`).
+class ClosedLoopSystem(control.InterconnectedSystem):
+    """Robot, controller and reference robot connected by signal name: a python-control system.
 
-    Same states and outputs as :func:`dsc_system`; the inputs are those of
-    :func:`dsc_system` followed by :data:`REFERENCE_DERIVATIVES`.  Its
-    nominal model is the scenario's physical parameters (parameter
-    ``phys``).  The filter states are not read: their derivatives are
-    dx̄2/dt and dx̄3/dt, so started on x̄2(0), x̄3(0) they stay on x̄2, x̄3.
-
-    Examples
-    --------
-    >>> from dsclab.design.scenario import Scenario
-    >>> sys = backstepping_controller_system(Scenario.paper())
-    >>> sys.ninputs, sys.input_labels[-4:]
-    (17, ['omegadot_r', 'vddot_r', 'omegaddot_r', 'vdddot_r'])
-    """
-    return _controller_system(scenario, "backstepping", name)
-
-
-def reference_system(scenario: Scenario, *, derivatives: bool = False, name: str = "reference"):
-    """The reference robot (9) driven by the scenario's schedule (time-varying, no inputs).
-
-    Parameters
-    ----------
-    scenario
-        Supplies :attr:`Scenario.reference`.
-    derivatives
-        Also output :data:`REFERENCE_DERIVATIVES` (the schedule differentiated
-        symbolically, :func:`~dsclab.design.functions.reference_derivatives`),
-        which the backstepping controller needs.
-    name
-        System name in an interconnection.
-
-    Examples
-    --------
-    >>> from dsclab.design.scenario import Scenario
-    >>> sys = reference_system(Scenario.paper())
-    >>> sys.ninputs, sys.output_labels[3:]
-    (0, ['v_r', 'omega_r', 'vdot_r'])
-    >>> [round(float(v), 6) + 0.0 for v in sys.output(5.0, [2.0, 2.0, 0.0], [])]
-    [2.0, 2.0, 0.0, 0.5, 0.0, 0.0]
-    >>> reference_system(Scenario.paper(), derivatives=True).noutputs
-    10
-    """
-    import control
-
-    ref, ref_hi = _compiled_reference(scenario.reference)
-
-    def update(t, xr, u, params):
-        return ref(t, xr)[1]
-
-    def output(t, xr, u, params):
-        y = [np.asarray(xr, dtype=float), ref(t, xr)[0]]
-        if derivatives:
-            y.append(ref_hi(t)[0])
-        return np.concatenate(y)
-
-    outputs = REFERENCE_OUTPUTS + (REFERENCE_DERIVATIVES if derivatives else ())
-    return control.nlsys(update, output, inputs=[], outputs=list(outputs),
-                         states=list(REFERENCE_STATES), name=name)
-
-
-# --- closed loop -------------------------------------------------------------------------
-
-@dataclass(frozen=True, eq=False)
-class ClosedLoopSystem:
-    """The interconnected closed loop and its initial state.
+    Build it with :func:`closed_loop_system`.  Everything python-control
+    offers for an :class:`control.InterconnectedSystem` works on it (it is
+    one); the attributes and methods below are dsclab's additions.
+    Parameters reach the blocks through python-control's ``params``
+    (checked by :meth:`check_params` on every call that takes them).
+    It works inside a larger :func:`control.interconnect` as long as the
+    other systems there have no parameters: python-control hands each
+    subsystem the parameters of all of them, and this one refuses names it
+    does not know.
 
     Attributes
     ----------
-    system : control.InterconnectedSystem
-        Inputs ``tau_d1, tau_d2``; outputs :data:`DSC_OUTPUTS`.
     x0 : numpy.ndarray
-        X(0) of :func:`dsclab.design.initial.initial_state`, reordered as
-        ``system.state_labels``.
+        X(0) of :func:`dsclab.design.initial.initial_state` for the
+        scenario, ordered as ``state_labels`` (what :meth:`initial_state`
+        returns without arguments).
     blocks : dict
         ``robot``, ``controller``, ``reference``: the subsystems.
     controller : str
         ``"dsc"`` or ``"backstepping"`` (also the name of the controller block).
+    scenario : Scenario
+        What the loop was built from (the parameters' defaults, X(0)).
+    state_index : dict
+        python-control's label → position; ``state_index(label)`` also works
+        (and raises a :class:`ValueError` naming an unknown label).
+    system : ClosedLoopSystem
+        The object itself (kept for code written when this was a wrapper).
 
     Examples
     --------
     >>> from dsclab.design.scenario import Scenario
     >>> cl = closed_loop_system(Scenario.paper())
-    >>> cl.state_index('dsc_ahat1'), cl.controller
-    (11, 'dsc')
+    >>> cl.state_index('dsc_ahat1'), cl.state_index['dsc_ahat1'], cl.controller
+    (11, 11, 'dsc')
+    >>> cl.params['k2'], cl.system is cl
+    (3.0, True)
     """
 
-    system: object
-    x0: np.ndarray
-    blocks: dict = field(repr=False)
-    controller: str = "dsc"
+    def __init__(self, scenario: Scenario, *, controller: str | None = None):
+        controller = scenario.controller.kind if controller is None else controller
+        if controller not in CONTROLLERS:
+            raise ValueError(f"controller: expected one of "
+                             f"{', '.join(map(repr, CONTROLLERS))}, got {controller!r}")
+        if controller != scenario.controller.kind:
+            scenario = scenario.with_controller(kind=controller)  # X(0) depends on the kind
+        ctrl = (dsc_system if controller == "dsc" else backstepping_controller_system)(scenario)
+        blocks = {"robot": robot_system(scenario), "controller": ctrl,
+                  "reference": reference_system(scenario,
+                                                derivatives=controller == "backstepping")}
+        syslist = list(blocks.values())
+        super().__init__(syslist, connections=_connections(syslist),
+                         inplist=[f"robot.{s}" for s in ROBOT_INPUTS[2:]],
+                         outlist=[f"{controller}.{s}" for s in DSC_OUTPUTS],
+                         inputs=list(ROBOT_INPUTS[2:]), outputs=list(DSC_OUTPUTS),
+                         name="closed_loop", connection_type="implicit")
+        self.check_unused_signals()  # as interconnect(): warns about a dropped signal
+        self.scenario, self.blocks, self.controller = scenario, blocks, controller
+        self.x0 = self.initial_state()
 
-    def state_index(self, label: str) -> int:
-        """Position of a state label (``'robot_x'``, ``'dsc_ahat1'``, ...) in the state vector."""
-        return self.system.state_labels.index(label)
+    # python-control stores ``state_index`` as an attribute; keep it callable
+    @property
+    def state_index(self) -> _LabelIndex:
+        return self._state_index
+
+    @state_index.setter
+    def state_index(self, value: Mapping[str, int]) -> None:
+        self._state_index = _LabelIndex(value)
+
+    @property
+    def system(self) -> ClosedLoopSystem:
+        return self
+
+    # --- parameters ----------------------------------------------------------------------
+
+    def check_params(self, params: Mapping[str, Any] | None) -> dict[str, float] | None:
+        """``params`` checked: known names (:data:`PARAMS`), finite real values, as floats.
+
+        Raises
+        ------
+        ScenarioError
+            (a :class:`ValueError`) naming the first unknown name (and listing
+            the valid ones) or bad value.
+
+        Examples
+        --------
+        >>> from dsclab.design.scenario import Scenario
+        >>> cl = closed_loop_system(Scenario.paper())
+        >>> cl.check_params({'k2': 6})
+        {'k2': 6.0}
+        >>> cl.check_params({'k22': 6})
+        Traceback (most recent call last):
+        ...
+        dsclab.design.errors.ScenarioError: params['k22']: expected one of k1, ... (unknown parameter)
+        """
+        if params is None:
+            return None
+        if not isinstance(params, Mapping):
+            raise ScenarioError("params", "a dict of parameter name to value",
+                                type(params).__name__)
+        for name in params:
+            if name not in self.params:
+                raise ScenarioError(f"params[{name!r}]", f"one of {', '.join(PARAMS)}",
+                                    detail="unknown parameter")
+        return {name: check_param(name, value) for name, value in params.items()}
+
+    def _update_params(self, params):
+        # python-control's one entry for the params of input_output_response,
+        # linearize, find_eqpt, dynamics, output, ...: check them here
+        super()._update_params(self.check_params(params))
+
+    def scenario_with(self, params: Mapping[str, Any] | None) -> Scenario:
+        """The scenario with ``params`` (checked) replacing its gains and physical values.
+
+        Examples
+        --------
+        >>> from dsclab.design.scenario import Scenario
+        >>> closed_loop_system(Scenario.paper()).scenario_with({'k2': 6.0}).gains.k2
+        6.0
+        """
+        params = self.check_params(params) or {}
+        gains = {k: v for k, v in params.items() if k in GAIN_PARAMS}
+        phys = {k: v for k, v in params.items() if k in PHYSICAL_PARAMS}
+        s = self.scenario
+        return s.replace(gains=s.gains.replace(**gains), physical=s.physical.replace(**phys))
+
+    # --- states --------------------------------------------------------------------------
+
+    def initial_state(self, x0: Mapping[str, Any] | Any = None, *,
+                      params: Mapping[str, Any] | None = None) -> np.ndarray:
+        """An initial state in the system's state order, for python-control's ``X0``.
+
+        Parameters
+        ----------
+        x0
+            ``None``: X(0) of the scenario (:attr:`x0`).  A dict: changes to
+            it, by state label (``{'robot_x': 1.0}``) or by block name with
+            all its states (``{'robot': [...7 values]}``); the states not
+            named keep X(0).  Otherwise a vector of ``nstates`` values in the
+            order of ``state_labels`` (returned as a checked copy).
+        params
+            Take X(0) of the scenario with these parameters: the filters
+            start on their inputs x̄2(0), x̄3(0), which depend on the gains.
+            Pass the ``params`` of the run to start it as
+            :func:`dsclab.verify.simulate` would.
+
+        Raises
+        ------
+        ScenarioError
+            (a :class:`ValueError`) naming an unknown label or block, a
+            vector of the wrong length (and the expected one), or a
+            value that is not finite.
+
+        Examples
+        --------
+        >>> from dsclab.design.scenario import Scenario
+        >>> cl = closed_loop_system(Scenario.paper())
+        >>> x = cl.initial_state({'robot_x': 1.0, 'reference': [0.0, 0.5, 0.0]})
+        >>> x[:2].tolist(), x[-3:].tolist()
+        ([1.0, 1.5], [0.0, 0.5, 0.0])
+        >>> cl.initial_state(np.zeros(7))
+        Traceback (most recent call last):
+        ...
+        dsclab.design.errors.ScenarioError: x0: expected 18 values ordered as state_labels, got 7
+        """
+        if params is None and "x0" in vars(self):
+            base = self.x0
+        else:
+            by_label = dict(zip(_layout_labels(self.controller),
+                                _layout_initial_state(self.scenario_with(params))))
+            base = np.array([by_label[s] for s in self.state_labels])
+        if x0 is None:
+            return base.copy()
+        if isinstance(x0, Mapping):
+            out = base.copy()
+            names = {s.name: s for s in self.syslist}
+            for key, value in x0.items():
+                if key in self.state_index:
+                    out[self.state_index[key]] = _finite(f"x0[{key!r}]", value, 1)[0]
+                elif key in names:
+                    offset = self.state_offset[self.syslist_index[key]]
+                    n = names[key].nstates
+                    out[offset:offset + n] = _finite(f"x0[{key!r}]", value, n)
+                else:
+                    raise ScenarioError(f"x0[{key!r}]", "a state label or block name (one of "
+                                        f"{', '.join([*names, *self.state_labels])})",
+                                        detail="unknown")
+            return out
+        return _finite("x0", x0, self.nstates, what="ordered as state_labels")
 
     def to_layout(self, states: np.ndarray) -> np.ndarray:
-        """States (rows ordered as ``system.state_labels``) reordered as ``X_LAYOUT``.
+        """States (rows ordered as ``state_labels``) reordered as ``X_LAYOUT``.
 
         Examples
         --------
@@ -379,7 +337,7 @@ class ClosedLoopSystem:
         >>> closed_loop_system(Scenario.paper()).layout_order[7:10]
         [15, 16, 17]
         """
-        return [self.state_index(s) for s in _layout_labels(self.controller)]
+        return [self.state_index[s] for s in _layout_labels(self.controller)]
 
     def from_layout(self, X: np.ndarray) -> np.ndarray:
         """The inverse of :meth:`to_layout`: an ``X_LAYOUT`` state ordered as ``state_labels``.
@@ -396,11 +354,17 @@ class ClosedLoopSystem:
         return out
 
 
-def _layout_labels(controller: str) -> tuple[str, ...]:
-    """Interconnect state labels in ``X_LAYOUT`` order (x1, x2, x3, xr, xc)."""
-    return (tuple(f"robot_{s}" for s in ROBOT_STATES)
-            + tuple(f"reference_{s}" for s in REFERENCE_STATES)
-            + tuple(f"{controller}_{s}" for s in DSC_STATES))
+def _finite(field: str, value: Any, n: int, *, what: str = "") -> np.ndarray:
+    """``value`` as a float vector of ``n`` finite entries (a scalar counts as one)."""
+    try:
+        vec = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ScenarioError(field, f"{n} finite number(s)", value) from None
+    if vec.size != n:
+        raise ScenarioError(field, f"{n} values {what}".strip(), vec.size)
+    if not np.isfinite(vec).all():
+        raise ScenarioError(field, "finite values", vec.tolist())
+    return vec
 
 
 def closed_loop_system(scenario: Scenario, *, controller: str | None = None) -> ClosedLoopSystem:
@@ -419,6 +383,7 @@ def closed_loop_system(scenario: Scenario, *, controller: str | None = None) -> 
     Returns
     -------
     ClosedLoopSystem
+        A :class:`control.InterconnectedSystem`.
 
     Raises
     ------
@@ -429,30 +394,12 @@ def closed_loop_system(scenario: Scenario, *, controller: str | None = None) -> 
     --------
     >>> from dsclab.design.scenario import Scenario
     >>> cl = closed_loop_system(Scenario.paper())
-    >>> cl.system.state_labels[:2], cl.system.state_labels[-1]
+    >>> cl.state_labels[:2], cl.state_labels[-1]
     (['robot_x', 'robot_y'], 'reference_theta_r')
-    >>> closed_loop_system(Scenario.paper(), controller='backstepping').system.state_labels[7]
+    >>> closed_loop_system(Scenario.paper(), controller='backstepping').state_labels[7]
     'backstepping_x2f1'
     """
-    import control
-
-    controller = scenario.controller.kind if controller is None else controller
-    if controller not in CONTROLLERS:
-        raise ValueError(f"controller: expected one of {', '.join(map(repr, CONTROLLERS))}, "
-                         f"got {controller!r}")
-    if controller != scenario.controller.kind:
-        scenario = scenario.with_controller(kind=controller)  # X(0) depends on the kind
-    if controller == "dsc":
-        ctrl = dsc_system(scenario)
-    else:
-        ctrl = backstepping_controller_system(scenario)
-    blocks = {"robot": robot_system(scenario), "controller": ctrl,
-              "reference": reference_system(scenario, derivatives=controller == "backstepping")}
-    sys = control.interconnect(list(blocks.values()), inputs=list(ROBOT_INPUTS[2:]),
-                               outputs=list(DSC_OUTPUTS), name="closed_loop")
-    by_label = dict(zip(_layout_labels(controller), initial_state(scenario)))
-    x0 = np.array([by_label[s] for s in sys.state_labels])
-    return ClosedLoopSystem(sys, x0, blocks, controller)
+    return ClosedLoopSystem(scenario, controller=controller)
 
 
 @dataclass(frozen=True, eq=False)
@@ -502,7 +449,8 @@ class ControlTrace:
 
 def simulate_with_control(scenario: Scenario, *, t_eval=None, rtol: float = 1e-10,
                           atol: float = 1e-12, method: str = "LSODA",
-                          controller: str | None = None) -> ControlTrace:
+                          controller: str | None = None,
+                          params: Mapping[str, Any] | None = None) -> ControlTrace:
     """Run the closed loop with :func:`control.input_output_response` (SciPy ``solve_ivp``).
 
     Parameters
@@ -521,6 +469,9 @@ def simulate_with_control(scenario: Scenario, *, t_eval=None, rtol: float = 1e-1
     controller
         ``"dsc"`` or ``"backstepping"``, passed to :func:`closed_loop_system`;
         default ``scenario.controller.kind``.
+    params
+        Named gains and physical parameters of the run (python-control's
+        ``params``); X(0) is that of the scenario with them.
 
     Returns
     -------
@@ -530,6 +481,8 @@ def simulate_with_control(scenario: Scenario, *, t_eval=None, rtol: float = 1e-1
     ------
     RuntimeError
         When ``solve_ivp`` fails.
+    ValueError
+        For an unknown parameter name or a non-finite value.
 
     Examples
     --------
@@ -539,21 +492,20 @@ def simulate_with_control(scenario: Scenario, *, t_eval=None, rtol: float = 1e-1
     >>> tr.S1.shape, tr.S1[:, 0].round(3).tolist()
     ((3, 6), [0.5, -0.5, -1.571])
     """
-    import control
-
     cl = closed_loop_system(scenario, controller=controller)
     if t_eval is None:
         opts = scenario.simulation
         t_eval = np.arange(opts.n_steps + 1) * opts.dt
     t_eval = np.asarray(t_eval, dtype=float)
     tau_d = scenario.disturbance.sample(t_eval)
+    x0 = cl.initial_state(params=params)
     t0 = time.perf_counter()
     resp = control.input_output_response(
-        cl.system, t_eval, tau_d, cl.x0, solve_ivp_method=method,
+        cl, t_eval, tau_d, x0, params=params, solve_ivp_method=method,
         solve_ivp_kwargs={"rtol": rtol, "atol": atol})
     seconds = time.perf_counter() - t0
     y = np.asarray(resp.outputs)
     return ControlTrace(t=np.asarray(resp.time), states=np.asarray(resp.states),
-                        labels=list(cl.system.state_labels), u=y[0:2], S1=y[2:5],
+                        labels=list(cl.state_labels), u=y[0:2], S1=y[2:5],
                         seconds=seconds, method=method, rtol=rtol, atol=atol,
                         controller=cl.controller)

@@ -385,6 +385,49 @@ class Scenario:
             Path(path).write_text(text, encoding="utf-8")
         return text
 
+    def save(self, path: str | Path, *, force: bool = False) -> Path:
+        """Write the scenario as a TOML file that :meth:`load` reads back to an equal scenario.
+
+        Parameters
+        ----------
+        path
+            The file to write (its folder is created if missing).
+        force
+            Overwrite an existing file; without it an existing file is refused.
+
+        Returns
+        -------
+        pathlib.Path
+            ``path``.
+
+        Raises
+        ------
+        FileExistsError
+            When ``path`` exists and ``force`` is false.
+        IsADirectoryError
+            When ``path`` is a directory.
+
+        Examples
+        --------
+        >>> import tempfile, pathlib
+        >>> d = pathlib.Path(tempfile.mkdtemp())
+        >>> s = Scenario.paper().with_simulation(duration=5.0)
+        >>> Scenario.load(s.save(d / "short.toml")) == s
+        True
+        >>> s.save(d / "short.toml")
+        Traceback (most recent call last):
+        ...
+        FileExistsError: ...short.toml exists (save(..., force=True) overwrites it)
+        """
+        path = Path(path)
+        if path.is_dir():
+            raise IsADirectoryError(f"{path} is a directory, not a scenario file")
+        if path.exists() and not force:
+            raise FileExistsError(f"{path} exists (save(..., force=True) overwrites it)")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.to_toml(path)
+        return path
+
     # -- variants ---------------------------------------------------------------------
     def replace(self, **changes) -> "Scenario":
         """A copy with some top-level fields replaced."""

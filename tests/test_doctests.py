@@ -17,7 +17,7 @@ NOT_MODULES = ("dsclab.verify.report.derivation",)
 
 
 def _modules():
-    names = []
+    names = ["dsclab"]   # the top-level package: __version__
     for pkg_name in PACKAGES:
         pkg = importlib.import_module(pkg_name)
         names.append(pkg_name)

@@ -147,7 +147,8 @@ def test_every_package_folder_is_installed():
     listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
                  ["packages"])
     found = {module_name(p)[0] for p in _sources() if p.name == "__init__.py"}
-    assert found == listed
+    assert found | {"dsclab"} == listed   # "dsclab" is the repository root's __init__.py
+    assert (ROOT / "__init__.py").is_file()
 
 
 def test_library_modules_do_not_parse_command_lines():

@@ -187,3 +187,16 @@ def test_disturbance_statistics():
                          ids=["kind-none", "variance-0"])
 def test_disturbance_off_is_zero(disturbance):
     np.testing.assert_array_equal(disturbance.sample(np.arange(5) * 1e-3), np.zeros((2, 5)))
+
+
+def test_save_round_trips_and_refuses_to_overwrite(tmp_path):
+    s = Scenario.paper().with_simulation(duration=7.0)
+    path = s.save(tmp_path / "sub" / "mine.toml")
+    assert path == tmp_path / "sub" / "mine.toml" and Scenario.load(path) == s
+    with pytest.raises(FileExistsError, match="force=True"):
+        Scenario.paper().save(path)
+    assert Scenario.load(path) == s                   # untouched by the refused save
+    Scenario.paper().save(path, force=True)
+    assert Scenario.load(path) == Scenario.paper()
+    with pytest.raises(IsADirectoryError):
+        s.save(tmp_path, force=True)

@@ -28,8 +28,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "compared with control.linearize) about tracking a straight line at "
                     "constant v_r, print poles, damping, natural frequencies and bandwidths, and "
                     "with --out draw the DSC filters (16), (23) against the motor pole and the "
-                    "closed-loop bandwidth (filters.png).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                    "closed-loop bandwidth (filters.png).")
     add_run_options(ana)
     ana.add_argument("--v-r", type=positive_float("v_r"), default=0.5, metavar="M_PER_S",
                      help="reference speed of the straight line")

@@ -19,12 +19,38 @@ import math
 import sys
 from typing import Callable
 
-__all__ = ["Parser", "add_run_options", "number", "positive_int", "nonneg_int", "positive_float",
+__all__ = ["Parser", "HelpFormatter", "add_run_options", "number", "positive_int", "nonneg_int", "positive_float",
            "nonneg_float", "wants_progress"]
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Each default stated once: appended to an option's help unless the help already says
+    it, and never for an option without a value of its own (``None``) or a flag (an
+    option that takes no argument: ``store_true``, ``store_const``).
+
+    Examples
+    --------
+    >>> p = Parser(prog="x")
+    >>> _ = p.add_argument("--n", type=int, default=3, help="count")
+    >>> _ = p.add_argument("--seed", type=int, default=None, help="seed (default: the scenario's)")
+    >>> _ = p.add_argument("--fast", action="store_true", help="go fast")
+    >>> text = " ".join(p.format_help().split())
+    >>> "count (default: 3)" in text, "(default: None)" in text, text.count("(default")
+    (True, False, 2)
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "(default" in text or action.default is None or action.nargs == 0:
+            return text
+        return super()._get_help_string(action)
+
+
 class Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (exit 2) instead of usage dumps."""
+    """argparse with one-line errors (exit 2) instead of usage dumps, and :class:`HelpFormatter`."""
+
+    def __init__(self, *args, formatter_class=HelpFormatter, **kwargs):
+        super().__init__(*args, formatter_class=formatter_class, **kwargs)
 
     def error(self, message: str):  # noqa: D401 (argparse API)
         self.exit(2, f"{self.prog}: error: {message}\n")

@@ -26,8 +26,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "remarks, assumptions, the Property, Section IV's units), and print "
                     "id, verdict (holds / holds if / refuted / numeric only / misprint), "
                     "time, claim, method and evidence. Exit status 0 when every verdict "
-                    "is the one recorded in the registry, 1 when any differs.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                    "is the one recorded in the registry, 1 when any differs.")
     chk.add_argument("--only", nargs="+", metavar="ID", default=None,
                      help="run only these check ids (e.g. eq36 remark4)")
     chk.add_argument("--format", choices=("table", "json"), default="table",

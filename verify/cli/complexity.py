@@ -24,8 +24,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "of the design (kinematics; + robot dynamics; + actuator dynamics): SymPy "
                     "count_ops of x̄2, x̄3, u written in the inputs (and after cse), of "
                     "everything evaluated per call, CasADi n_instructions, lines of generated C "
-                    "and time per call of the compiled C.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                    "and time per call of the compiled C.")
     cpx.add_argument("--out", type=Path, default=None, metavar="DIR",
                      help="also write complexity.txt, complexity.json, complexity.png to DIR")
     cpx.add_argument("--format", choices=("table", "json"), default="table",

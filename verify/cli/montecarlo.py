@@ -40,8 +40,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "and draw a new disturbance seed per run; evaluate all runs with the batched "
                     "runner. Writes DIR/montecarlo.txt, .json, .png (histograms) and the worst "
                     "cases as scenario files DIR/worst-01.toml .. that reproduce them "
-                    "(dsclab simulate --scenario DIR/worst-01.toml).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                    "(dsclab simulate --scenario DIR/worst-01.toml).")
     p.add_argument("--scenario", default="paper", metavar="paper|FILE.toml",
                    help="built-in scenario (%s) or a scenario TOML file"
                         % ", ".join(BUILTIN_SCENARIOS))

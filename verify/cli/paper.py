@@ -24,8 +24,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "paper", help="reproduce the paper's Section IV (the main job)",
         description="Run the paper's scenario with and without disturbance, draw Fig. 2 and "
                     "Fig. 3 next to the digitized paper curves and write a comparison "
-                    "(rms difference per panel).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                    "(rms difference per panel).")
     add_run_options(pap)
     pap.add_argument("--out", type=Path, default=Path("out/paper"), metavar="DIR",
                      help="output directory")

@@ -38,8 +38,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "derived with dsclab and checked, then Section IV's simulations, "
                     "complexity and adaptation studies) on a fresh kernel and write "
                     "DIR/derivation.ipynb and DIR/derivation.html (MathML, embedded figures, "
-                    "no network needed).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                    "no network needed).")
     rep.add_argument("--scenario", default="paper", metavar="paper|FILE.toml",
                      help="built-in scenario (%s) or a scenario TOML file"
                           % ", ".join(BUILTIN_SCENARIOS))

@@ -46,8 +46,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "([ranges] k1 = [2.0, 4.0], gamma4 = {low = 1e-11, high = 1e-9, scale = "
                     "\"log\"}, tau2 = {factor = 2}), evaluated with the batched runner, with "
                     "bootstrap confidence intervals (SALib); writes DIR/sensitivity_METHOD.txt, "
-                    ".json, .png.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                    ".json, .png.")
     p.add_argument("--method", choices=("local",) + METHODS, default="local",
                    help="local gradients or a global method")
     p.add_argument("--scenario", default="paper", metavar="paper|FILE.toml",

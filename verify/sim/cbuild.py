@@ -31,11 +31,13 @@ from ...design.codegen import render, write
 from ...design.compile import find_compiler
 from ...design.scenario import Scenario
 
-__all__ = ["STRICT_CFLAGS", "Build", "HarnessRun", "build", "run_harness", "float_error",
-           "FloatError", "CompilerMissing", "ns_per_call"]
+__all__ = ["STRICT_CFLAGS", "EXTRA_CFLAGS", "Build", "HarnessRun", "build", "run_harness",
+           "float_error", "FloatError", "CompilerMissing", "ns_per_call"]
 
 #: The flags generated code must compile under without a warning.
 STRICT_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
+#: Further warnings it is clean under too (each .c includes its header, float code casts).
+EXTRA_CFLAGS = ("-Wmissing-prototypes", "-Wstrict-prototypes", "-Wshadow", "-Wconversion")
 
 
 class CompilerMissing(RuntimeError):
@@ -64,8 +66,11 @@ def _run(cmd) -> None:
         raise RuntimeError(f"{' '.join(map(str, cmd))} failed:\n{proc.stderr[-3000:]}")
 
 
-def build(directory: str | Path, *, cflags=STRICT_CFLAGS) -> Build:
+def build(directory: str | Path, *, cflags=STRICT_CFLAGS + EXTRA_CFLAGS) -> Build:
     """Compile the generated sources in ``directory`` (library, and harness when present).
+
+    The default flags are :data:`STRICT_CFLAGS` and :data:`EXTRA_CFLAGS`
+    (``-Werror``: any warning fails the build).
 
     Raises
     ------

@@ -26,6 +26,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ...design.codegen import ABI_EXTERNAL
 from ...design.discrete import DISCRETIZATIONS
 from ...design.errors import ScenarioError
 from ...design.params import Gains
@@ -98,6 +99,7 @@ def _load(path: str) -> ControllerLibrary:
     p = Path(path)
     if not p.is_file():
         raise ScenarioError("--controller-lib", _EXPECTED, str(p.name), detail="file not found")
+    _check_abi(p)
     try:
         ext = ca.external("dsc_controller_step", path)
         info = ca.external("dsc_controller_info", path)()
@@ -120,3 +122,28 @@ def _load(path: str) -> ControllerLibrary:
     else:
         step = ext
     return ControllerLibrary(p, step, names[code], g if baked else None, h if baked else None)
+
+
+def _check_abi(p: Path) -> None:
+    """Refuse a library whose casadi_int / casadi_real are not what casadi.external reads.
+
+    ``casadi.external`` reads the sparsity patterns as 64-bit integers and the values as
+    doubles; a ``--int int32`` or ``--real float`` library would be misread (a crash).
+    A library without ``dsc_controller_abi`` (written before it existed) is let through.
+    """
+    import ctypes
+
+    try:
+        lib = ctypes.CDLL(str(p))
+    except OSError as exc:
+        raise ScenarioError("--controller-lib", _EXPECTED, str(p.name),
+                            detail=str(exc).split(":")[-1].strip()) from None
+    abi = getattr(lib, "dsc_controller_abi", None)
+    if abi is None:
+        return
+    abi.restype, abi.argtypes = ctypes.c_int, []
+    got = int(abi())
+    if got != ABI_EXTERNAL:
+        raise ScenarioError("--controller-lib", "a library built with --real double --int int64",
+                            str(p.name), detail=f"this one has a {got // 100}-byte casadi_int "
+                                                f"and a {got % 100}-byte casadi_real")

@@ -399,7 +399,7 @@ def control_linearization(scenario: Scenario, ed: ErrorDynamics, e: np.ndarray, 
     X = np.asarray(ed.lift(e), dtype=float).ravel()
     x = cl.from_layout(X)
     steps = (eps, -eps) if central else (eps,)
-    lins = [control.linearize(cl.system, x, np.zeros(2), eps=h) for h in steps]
+    lins = [control.linearize(cl, x, np.zeros(2), eps=h) for h in steps]
     A_pc = sum(np.asarray(lin.A) for lin in lins) / len(lins)
     B_pc = sum(np.asarray(lin.B) for lin in lins) / len(lins)
     perm = cl.layout_order

@@ -1,10 +1,11 @@
 """The ``dsclab`` command line: outputs, help, and one-line errors with exit status 2."""
 
+import argparse
 import subprocess
 import sys
 
 import pytest
-from dsclab.verify.cli import main
+from dsclab.verify.cli import COMMANDS, build_parser, main
 
 
 def _paper_text():
@@ -64,3 +65,24 @@ def test_help_for_every_command():
                               capture_output=True, text=True)
         assert proc.returncode == 0
         assert "usage:" in proc.stdout and "--out" in proc.stdout or argv == ["--help"]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_states_each_default_once(command):
+    """One formatter for every subcommand: no '(default: None)', no default stated twice."""
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    p = sub.choices[command]
+    formatter = p._get_formatter()
+    for action in p._actions:
+        text = formatter._expand_help(action) if action.help else ""
+        assert "(default: None)" not in text, (command, action.option_strings, text)
+        assert text.count("(default") <= 1, (command, action.option_strings, text)
+        if action.nargs != 0 and action.default not in (None, argparse.SUPPRESS) and action.help:
+            assert "default" in text, (command, action.option_strings, text)
+
+
+def test_the_formatter_check_can_fail():
+    p = argparse.ArgumentParser(formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    a = p.add_argument("--x", default=None, help="x (default: the scenario's)")
+    assert p._get_formatter()._expand_help(a).count("(default") == 2

@@ -9,6 +9,8 @@ from dsclab.verify.cli import main
     (["codegen", "--out", "x", "--real", "half"], "--real"),
     (["codegen", "--out", "x", "--gains", "static"], "--gains"),
     (["codegen", "--out", "x", "--discretization", "continuous"], "--discretization"),
+    (["codegen", "--out", "x", "--int", "int16"], "--int"),
+    (["codegen", "--out", "x", "--int", "long"], "--int"),
     (["codegen", "--out", "x", "--scenario", "missing.toml"], "missing.toml"),
     (["simulate", "--discretization", "zoh"], "--discretization"),
     (["simulate", "--controller-lib", "no/such/libdsc.so"], "--controller-lib"),
@@ -45,3 +47,26 @@ def test_codegen_float_reports_the_error_against_double(tmp_path, capsys):
                  "--scenario", "paper-noise-free"]) == 0
     text = capsys.readouterr().out
     assert "float vs double" in text and "max |float - double|" in text
+
+
+def test_codegen_casadi_and_int32_write_the_saved_functions_and_readme(tmp_path, capsys):
+    out = tmp_path / "c"
+    assert main(["codegen", "--out", str(out), "--with-plant", "--casadi", "--int", "int32"]) == 0
+    text = capsys.readouterr().out
+    manifest = (out / "MANIFEST.sha256").read_text()
+    for name in ("dsc_controller_step.casadi", "dsc_controller_init.casadi", "plant_rhs.casadi",
+                 "README.md"):
+        assert (out / name).exists() and f"  {name}\n" in manifest, name
+        assert name in text, name
+    assert "int32" in text and "in place" in text and "dsc_controller_init" in text
+    assert "#define casadi_int int32_t" in (out / "dsc_controller.h").read_text()
+    assert "dsc_controller_step.casadi" in (out / "README.md").read_text()
+
+
+def test_codegen_help_documents_int_and_casadi(capsys):
+    with pytest.raises(SystemExit):
+        main(["codegen", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    for needle in ("--int {int64,int32}", "int32 = int32_t", "--casadi",
+                   "casadi.Function.load without dsclab", "dsc_controller_init", "README.md"):
+        assert needle in help_text, needle

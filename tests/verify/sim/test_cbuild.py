@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 from dsclab.design import Scenario
 from dsclab.design.codegen import render, write
-from dsclab.design.discrete import controller_rhs_function, controller_step_function
+from dsclab.design.discrete import (controller_init_function, controller_rhs_function,
+                                    controller_step_function)
 from dsclab.design.functions import plant_function
 from dsclab.verify import simulate
-from dsclab.verify.sim.cbuild import build, float_error, run_harness
+from dsclab.verify.sim.cbuild import STRICT_CFLAGS, build, float_error, run_harness
 
 N_POINTS = 1000
 
@@ -38,11 +39,16 @@ def runtime(tmp_path_factory):
 
 @pytest.mark.parametrize("opts", [dict(real="float", harness=True),
                                   dict(real="float", gains="runtime", discretization="euler"),
-                                  dict(with_plant=True, discretization="euler")])
-def test_generated_code_compiles_under_strict_flags(tmp_path, opts):
-    """-std=c99 -Wall -Wextra -Werror -pedantic -O2, every option combination (see fixtures too)."""
+                                  dict(with_plant=True, discretization="euler"),
+                                  dict(int_type="int32", harness=True),
+                                  dict(int_type="int32", real="float", gains="runtime",
+                                       harness=True)])
+def test_generated_code_compiles_under_strict_and_extra_flags(tmp_path, opts):
+    """-std=c99 -Wall -Wextra -Werror -pedantic -O2 and -Wmissing-prototypes -Wstrict-prototypes
+    -Wshadow -Wconversion, library and harness, every option combination (fixtures too)."""
     write(render(Scenario.paper(), **opts), tmp_path)
-    assert build(tmp_path).shared_object.exists()
+    built = build(tmp_path)
+    assert built.shared_object.exists() and (built.harness is not None) == opts.get("harness", False)
 
 
 def test_strict_build_rejects_a_warning(tmp_path):
@@ -52,6 +58,16 @@ def test_strict_build_rejects_a_warning(tmp_path):
     src.write_text(src.read_text() + "\nstatic int unused_fn(void) { int unused_var; return 0; }\n")
     with pytest.raises(RuntimeError, match="unused"):
         build(tmp_path)
+
+
+def test_extra_flags_reject_a_function_without_prototype(tmp_path):
+    """-Wmissing-prototypes is on: a non-static function the header does not declare fails."""
+    write(render(Scenario.paper()), tmp_path)
+    src = tmp_path / "dsc_controller.c"
+    src.write_text(src.read_text() + "\nint undeclared_fn(void) { return 0; }\n")
+    with pytest.raises(RuntimeError, match="missing-prototypes"):
+        build(tmp_path)
+    assert build(tmp_path, cflags=STRICT_CFLAGS).shared_object.exists()   # strict alone: clean
 
 
 def _random_inputs(rng, n):
@@ -70,13 +86,13 @@ def _max_rel(a, b):
 
 def _compare(lib_fn, py_fn, args):
     n = args[0].shape[1]
-    got = lib_fn.map(n)(*args)
-    want = py_fn.map(n)(*args)
+    got = lib_fn.map(n).call(args)
+    want = py_fn.map(n).call(args)
     return max(_max_rel(np.asarray(g), np.asarray(w)) for g, w in zip(got, want))
 
 
 def test_compiled_controller_and_plant_agree_with_casadi_at_random_points(baked, runtime, rng):
-    """≥ 1000 seeded points: max relative difference ≤ 1e-12 for step, rhs and plant."""
+    """≥ 1000 seeded points: max relative difference ≤ 1e-12 for init, step, rhs and plant."""
     s = Scenario.paper()
     g, h = s.gains.vector(), s.simulation.dt
     args = _random_inputs(rng, N_POINTS)
@@ -97,6 +113,12 @@ def test_compiled_controller_and_plant_agree_with_casadi_at_random_points(baked,
     pargs = [args[0], args[1], args[2], rng.uniform(-24, 24, (2, N_POINTS)),
              rng.uniform(-1, 1, (2, N_POINTS)), phys]
     worst["plant"] = _compare(ca.external("plant_rhs", lib), plant_function(), pargs)
+    ahat0 = rng.uniform(0, 20, (4, N_POINTS))
+    worst["init (baked)"] = _compare(ca.external("dsc_controller_init", lib),
+                                     controller_init_function(gains=g), [*args[:4], ahat0])
+    worst["init (runtime)"] = _compare(
+        ca.external("dsc_controller_init", str(runtime.shared_object)),
+        controller_init_function(), [*args[:4], ahat0, gains])
     assert max(worst.values()) <= 1e-12, worst
 
 
@@ -141,7 +163,8 @@ def test_float_code_error_against_double_is_bounded():
 def test_make_builds_library_and_runs_the_harness(tmp_path):
     write(render(Scenario.paper().with_simulation(duration=1.0), harness=True), tmp_path)
     proc = subprocess.run(["make", "-C", str(tmp_path),
-                           "CFLAGS=-std=c99 -O2 -Wall -Wextra -Werror -pedantic"],
+                           "CFLAGS=-std=c99 -O2 -Wall -Wextra -Werror -pedantic "
+                           "-Wmissing-prototypes -Wstrict-prototypes -Wshadow -Wconversion"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     for name in ("libdsc.a", "libdsc.so", "closed_loop", "closed_loop.csv"):

@@ -73,3 +73,22 @@ def test_not_a_controller_library(tmp_path):
     bogus.write_text("not a library")
     with pytest.raises(ScenarioError, match="--controller-lib"):
         load_controller_library(bogus)
+
+
+@pytest.mark.parametrize("real, int_type, sizes", [("double", "int32", "4-byte casadi_int"),
+                                                   ("float", "int64", "4-byte casadi_real")])
+def test_a_library_casadi_external_would_misread_is_refused(tmp_path, real, int_type, sizes):
+    """casadi.external reads 64-bit ints and doubles: other builds used to crash the process."""
+    write(render(Scenario.paper(), real=real, int_type=int_type), tmp_path)
+    lib = build(tmp_path).shared_object
+    with pytest.raises(ScenarioError, match=f"--controller-lib.*--real double --int int64.*{sizes}"):
+        load_controller_library(lib)
+
+
+def test_the_abi_function_reports_int64_double(libs):
+    import ctypes
+
+    from dsclab.design.codegen import ABI_EXTERNAL
+    abi = ctypes.CDLL(str(libs["baked"])).dsc_controller_abi
+    abi.restype = ctypes.c_int
+    assert abi() == ABI_EXTERNAL == 808
