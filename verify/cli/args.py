@@ -19,7 +19,7 @@ import math
 import sys
 from typing import Callable
 
-__all__ = ["Parser", "HelpFormatter", "add_run_options", "number", "positive_int", "nonneg_int", "positive_float",
+__all__ = ["Parser", "HelpFormatter", "add_scenario_option", "add_run_options", "number", "positive_int", "nonneg_int", "positive_float",
            "nonneg_float", "wants_progress"]
 
 
@@ -56,12 +56,17 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def add_run_options(p: argparse.ArgumentParser) -> None:
-    """``--scenario`` and ``--progress``, as the commands that run a scenario spell them."""
+def add_scenario_option(p: argparse.ArgumentParser) -> None:
+    """``--scenario paper|FILE.toml``, spelled the same by every command that loads one."""
     from ...design.scenario import BUILTIN_SCENARIOS
     p.add_argument("--scenario", default="paper", metavar="paper|FILE.toml",
-                   help="built-in scenario (%s) or a scenario TOML file (default: paper)"
+                   help="built-in scenario (%s) or a scenario TOML file"
                         % ", ".join(BUILTIN_SCENARIOS))
+
+
+def add_run_options(p: argparse.ArgumentParser) -> None:
+    """``--scenario`` and ``--progress``, as the commands that run a scenario spell them."""
+    add_scenario_option(p)
     p.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
                    help="progress bar on stderr (default: auto = when stderr is a terminal)")
 

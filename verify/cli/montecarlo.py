@@ -7,10 +7,10 @@ import math
 from pathlib import Path
 
 from ...design.errors import ScenarioError
-from ...design.scenario import BUILTIN_SCENARIOS, Scenario
+from ...design.scenario import Scenario
 from ..sim.metrics import MetricOptions
 from ..studies.montecarlo import montecarlo, parse_spread
-from .args import number, wants_progress
+from .args import add_scenario_option, number, wants_progress
 
 __all__ = ["add_parser", "run"]
 
@@ -41,9 +41,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "runner. Writes DIR/montecarlo.txt, .json, .png (histograms) and the worst "
                     "cases as scenario files DIR/worst-01.toml .. that reproduce them "
                     "(dsclab simulate --scenario DIR/worst-01.toml).")
-    p.add_argument("--scenario", default="paper", metavar="paper|FILE.toml",
-                   help="built-in scenario (%s) or a scenario TOML file"
-                        % ", ".join(BUILTIN_SCENARIOS))
+    add_scenario_option(p)
     p.add_argument("--n", type=number(int, lambda v: v >= 1, "a positive integer"), default=200,
                    help="number of runs")
     p.add_argument("--spread", type=spread, default=0.2,

@@ -6,9 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ...design.scenario import BUILTIN_SCENARIOS
 from ..report.build import FORMATS, ReportError, build_report, parse_formats
-from .args import wants_progress
+from .args import add_scenario_option, wants_progress
 
 __all__ = ["add_parser", "run"]
 
@@ -39,9 +38,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "complexity and adaptation studies) on a fresh kernel and write "
                     "DIR/derivation.ipynb and DIR/derivation.html (MathML, embedded figures, "
                     "no network needed).")
-    rep.add_argument("--scenario", default="paper", metavar="paper|FILE.toml",
-                     help="built-in scenario (%s) or a scenario TOML file"
-                          % ", ".join(BUILTIN_SCENARIOS))
+    add_scenario_option(rep)
     rep.add_argument("--out", type=Path, default=Path("out/report"), metavar="DIR",
                      help="output directory")
     rep.add_argument("--format", type=formats, default=FORMATS, metavar="ipynb,html",

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ...design.errors import ScenarioError
-from ...design.scenario import BUILTIN_SCENARIOS, Scenario
+from ...design.scenario import Scenario
 from ..sim.metrics import MetricOptions
 from ..studies.sensitivity import (
     DEFAULT_N,
@@ -15,7 +15,13 @@ from ..studies.sensitivity import (
     global_sensitivity,
     local_sensitivity,
 )
-from .args import nonneg_float, nonneg_int, positive_int, wants_progress
+from .args import (
+    add_scenario_option,
+    nonneg_float,
+    nonneg_int,
+    positive_int,
+    wants_progress,
+)
 
 __all__ = ["add_parser", "run"]
 
@@ -49,9 +55,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     ".json, .png.")
     p.add_argument("--method", choices=("local",) + METHODS, default="local",
                    help="local gradients or a global method")
-    p.add_argument("--scenario", default="paper", metavar="paper|FILE.toml",
-                   help="built-in scenario (%s) or a scenario TOML file"
-                        % ", ".join(BUILTIN_SCENARIOS))
+    add_scenario_option(p)
     p.add_argument("--ranges", default="default", metavar="FILE.toml",
                    help="ranges of the global methods ('default': every gain within x/÷ 1.3 "
                         "of the scenario, plus a dummy)")

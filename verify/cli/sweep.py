@@ -12,7 +12,7 @@ from typing import Sequence
 
 from ...design.errors import ScenarioError
 from ...design.params import PhysicalParams
-from ...design.scenario import BUILTIN_SCENARIOS, Scenario
+from ...design.scenario import Scenario
 from ..studies.sweep import (
     Axis,
     DaskMissingError,
@@ -23,7 +23,14 @@ from ..studies.sweep import (
     parse_axis,
     run_sweep,
 )
-from .args import Parser, nonneg_float, positive_float, positive_int, wants_progress
+from .args import (
+    Parser,
+    add_scenario_option,
+    nonneg_float,
+    positive_float,
+    positive_int,
+    wants_progress,
+)
 
 __all__ = ["add_parser", "run", "command_line", "main"]
 
@@ -64,9 +71,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         epilog="names: k1..k5, gamma1..gamma4, sigma (sigma1..sigma4 together), sigma1..sigma4, "
                "tau2, tau3, delta1, delta2, and the physical parameters "
                + ", ".join(PhysicalParams.names()))
-    sw.add_argument("--scenario", default="paper", metavar="paper|FILE.toml",
-                    help="built-in scenario (%s) or a scenario TOML file (default: paper)"
-                         % ", ".join(BUILTIN_SCENARIOS))
+    add_scenario_option(sw)
     sw.add_argument("--vary", type=_axis_arg, action="append", required=True,
                     metavar="NAME=SPEC", help="a parameter and its values (repeatable)")
     mode = sw.add_mutually_exclusive_group()
