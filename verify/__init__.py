@@ -19,8 +19,8 @@ Examples
 True
 """
 
-from .sim.errors import CompilerWarning, DivergenceError, DsclabWarning
+from .sim.errors import CompilerWarning, DivergenceError, DsclabWarning, IntegratorError
 from .sim.simulation import simulate
 from .sim.trace import Trace
 
-__all__ = ["simulate", "Trace", "DivergenceError", "DsclabWarning", "CompilerWarning"]
+__all__ = ["simulate", "Trace", "DivergenceError", "IntegratorError", "DsclabWarning", "CompilerWarning"]

@@ -1,9 +1,16 @@
 """The ``dsclab`` command line: one module per subcommand, each an ``add_parser(sub)`` and a ``run(args)``.
 
-Every bad input (unknown option, malformed value, invalid scenario file) is
-reported in one line naming the option or field, with exit status 2 and no
-traceback.  A run that diverges exits with status 1 and says when, which
-signal and what to try.  A subcommand's parser is ``dsclab.verify.cli.NAME``,
+Every bad input (unknown option, malformed value, invalid scenario file, work
+above a budget, an output location that cannot be used) is reported in one
+line naming the option or field, with exit status 2 and no traceback.  A run
+that diverges, or whose integrator fails, exits with status 1 and says when,
+which signal (or solver message) and what to try.
+
+Exit statuses (:data:`EXIT_STATUSES`): 0 done; 1 the run diverged, the
+integrator failed, or a check or study found a failure; 2 bad input or
+unusable output location; 3 an internal error (a bug: the one line says so,
+``DSCLAB_TRACEBACK=1`` shows the traceback); 130 interrupted; 141 the output
+pipe was closed (``dsclab ... | head``).  A subcommand's parser is ``dsclab.verify.cli.NAME``,
 its library function is in ``dsclab.verify.studies`` / ``.report`` / ``.paper``
 / ``.run``, and its tests are ``tests/verify/cli/test_NAME.py`` beside those of
 the library module.
@@ -21,15 +28,22 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from importlib import metadata
 from typing import Sequence
 
-from ...design.errors import ScenarioError
-from ..sim.errors import DivergenceError
+from ...design.errors import OutputError, ScenarioError
+from ..sim.errors import DivergenceError, IntegratorError
 from .args import Parser
 
-__all__ = ["main", "build_parser", "COMMANDS"]
+__all__ = ["main", "build_parser", "COMMANDS", "EXIT_STATUSES"]
+
+#: Exit status → meaning, as ``dsclab --help`` and README state them.
+EXIT_STATUSES = {0: "done", 1: "diverged, integrator failed, or a check/study found a failure",
+                 2: "bad input or unusable output location (one line naming it)",
+                 3: "internal error (a bug; DSCLAB_TRACEBACK=1 shows the traceback)",
+                 130: "interrupted", 141: "output pipe closed"}
 
 #: The subcommands, in the order ``dsclab --help`` lists them; each is the module of that name.
 COMMANDS = ("simulate", "paper", "check", "codegen", "analyze", "complexity", "report", "sweep",
@@ -55,6 +69,10 @@ examples:
   dsclab sensitivity --method sobol --n 64
   dsclab montecarlo --n 200 --spread 20%  robustness to the physical parameters
   dsclab simulate --help                  options of one command
+
+exit status: 0 done, 1 diverged / integrator failed / a check failed, 2 bad input
+  (one line naming the field or option), 3 internal error, 130 interrupted,
+  141 output pipe closed
 """
 
 
@@ -79,7 +97,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``dsclab`` console script; returns the exit status."""
+    """Entry point of the ``dsclab`` console script; returns the exit status (:data:`EXIT_STATUSES`)."""
+    try:
+        return _main(argv)
+    except BrokenPipeError:
+        # the reader went away (``dsclab ... | head``): no traceback, no second error at exit
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return 141
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.version:
@@ -88,14 +119,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    name = f"dsclab {args.command}"
     try:
         return _command(args.command).run(args)
     except ScenarioError as exc:
-        print(f"dsclab {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{name}: error: {exc}", file=sys.stderr)
         return 2
-    except DivergenceError as exc:
-        print(f"dsclab {args.command}: {exc}", file=sys.stderr)
+    except (DivergenceError, IntegratorError) as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"dsclab {args.command}: interrupted", file=sys.stderr)
+        print(f"{name}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        raise
+    except OutputError as exc:
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the file system refused something: name the path, no traceback
+        where = exc.filename if exc.filename is not None else ""
+        what = exc.strerror or str(exc)
+        print(f"{name}: error: {where}{': ' if where else ''}{what}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug: one line, the traceback on request
+        if os.environ.get("DSCLAB_TRACEBACK"):
+            raise
+        msg = " ".join(str(exc).split())[:300]
+        print(f"{name}: internal error: {type(exc).__name__}: {msg} (a bug in dsclab; "
+              "DSCLAB_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+        return 3

@@ -5,7 +5,7 @@ Public names (imported on first use):
 - :func:`simulate`, :class:`Trace`, :class:`Rollout` — one closed-loop run;
 - :class:`BatchRunner`, :class:`MetricOptions`, :data:`METRICS` — many runs, metrics compiled;
 - :func:`load_controller_library`, :func:`build`, :func:`run_harness` — generated C in the loop;
-- :class:`DivergenceError`, :class:`DsclabWarning`, :class:`CompilerWarning`.
+- :class:`DivergenceError`, :class:`IntegratorError`, :class:`DsclabWarning`, :class:`CompilerWarning`.
 
 Examples
 --------
@@ -25,7 +25,7 @@ _EXPORTS = {
     "trace_metrics": "metrics",
     "ControllerLibrary": "controller_lib", "load_controller_library": "controller_lib",
     "build": "cbuild", "run_harness": "cbuild", "float_error": "cbuild", "ns_per_call": "cbuild",
-    "DivergenceError": "errors", "DsclabWarning": "errors", "CompilerWarning": "errors",
+    "DivergenceError": "errors", "IntegratorError": "errors", "DsclabWarning": "errors", "CompilerWarning": "errors",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
