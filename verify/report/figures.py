@@ -30,6 +30,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import ScalarFormatter
 
+from ...design.usertext import mpl_literal
 from ..sim.trace import DPI, Trace
 from .paper_data import PaperCurves, paper_curves
 
@@ -53,7 +54,7 @@ def _new_figure(trace: Trace, name: str) -> tuple[Figure, list[Axes]]:
                                 f"dt = {meta['dt']:g} s" if "dt" in meta else None,
                                 {True: "with disturbance", False: "noise-free"}.get(
                                     meta.get("noise"))) if p)
-    fig.suptitle(f"{name}: scenario {meta.get('scenario', '(unnamed)')}"
+    fig.suptitle(f"{name}: scenario {mpl_literal(str(meta.get('scenario', '(unnamed)')))}"
                  + (f" ({run})" if run else ""))
     return fig, axes
 
@@ -88,11 +89,11 @@ def _other(ax: Axes, other: Trace | None, label: str, signal: str, rows: tuple[i
     if other is None:
         return
     if signal == "path":
-        ax.plot(other.x1[0], other.x1[1], label=label, ls=_OTHER_LS[0], **_OTHER)
+        ax.plot(other.x1[0], other.x1[1], label=mpl_literal(label), ls=_OTHER_LS[0], **_OTHER)
         return
     for i, name, ls in zip(rows, names or ("",), _OTHER_LS):
         ax.plot(other.t, getattr(other, signal)[i],
-                label=f"{label} ({name})" if name else label, ls=ls, **_OTHER)
+                label=mpl_literal(f"{label} ({name})" if name else label), ls=ls, **_OTHER)
 
 
 def fig2(trace: Trace, *, paper: PaperCurves | None = None, path: str | Path | None = None,

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 from html.parser import HTMLParser
 from typing import Any, Mapping, Sequence
 
+from ...design.usertext import html_text
 from .notebook import (
     CHECK_MIME,
     TABLE_MIME,
@@ -65,6 +66,9 @@ class ReportRenderError(ValueError):
 _TAG = re.compile(r"\\tag\*?\{([^{}]*)\}")
 _ALIGNED = re.compile(r"\\begin\{(aligned|align\*?|split)\}(.*?)\\end\{\1\}", re.S)
 _XMLNS = re.compile(r'\s+xmlns="[^"]*"')
+#: Attributes latex2mathml writes from the LaTeX (``\\href``, ``\\style``, ``\\class``): links
+#: and style sheets the page never takes from a formula.
+_MATH_ATTRS = re.compile(r'\s(?:href|style|class|id)="[^"]*"')
 _RAW_TEX = re.compile(r">[^<]*\\[A-Za-z]+[^<]*<")
 #: Function names after which MathML Core (no operator dictionary for <mi>) needs a thin space.
 _FUNCTIONS = re.compile(r"<mi>(sin|cos|tan|cot|sec|csc|arcsin|arccos|arctan|atan|sinh|cosh|"
@@ -97,7 +101,7 @@ def latex_to_mathml(tex: str, *, display: bool = False) -> str:
     except Exception as exc:  # latex2mathml raises many exception types
         raise ReportRenderError(f"LaTeX not converted to MathML ({type(exc).__name__}: {exc}): "
                                 f"{tex}") from None
-    out = _XMLNS.sub("", out, count=1)
+    out = _MATH_ATTRS.sub("", _XMLNS.sub("", out, count=1))
     out = _FUNCTIONS.sub(r'<mi>\1</mi><mspace width="0.17em"></mspace>', out)
     if _RAW_TEX.search(out):
         raise ReportRenderError(f"LaTeX not converted to MathML: {tex}")
@@ -159,11 +163,17 @@ def _slug(text: str) -> str:
     return "sec-" + (text[:48].rstrip("-") or "section")
 
 
-def _markdown(state: _State):
+#: What Markdown produced at run time (cell outputs, which may quote user text) cannot do.
+_UNTRUSTED_RULES = ["link", "image", "autolink", "html_inline", "html_block", "reference"]
+
+
+def _markdown(state: _State, *, trusted: bool = True):
     from markdown_it import MarkdownIt
     from mdit_py_plugins.dollarmath import dollarmath_plugin
 
-    md = MarkdownIt("commonmark", {"html": True}).enable("table")
+    md = MarkdownIt("commonmark", {"html": trusted}).enable("table")
+    if not trusted:
+        md.disable(_UNTRUSTED_RULES)
     md.use(dollarmath_plugin, allow_labels=False, allow_space=True, allow_digits=True,
            double_inline=True)
 
@@ -180,19 +190,25 @@ def _markdown(state: _State):
     return md
 
 
-def markdown_to_html(text: str, *, state: _State | None = None, headings: bool = True) -> str:
+def markdown_to_html(text: str, *, state: _State | None = None, headings: bool = True,
+                     trusted: bool = True) -> str:
     """HTML of Markdown ``text`` with its math as MathML (see :func:`latex_to_mathml`).
 
     Headings get ``id`` anchors (``sec-...``); numbered display math gets ``id="eqN"``.
+    ``trusted=False`` (Markdown written at run time, such as a cell's output, which
+    may quote user text): raw HTML is shown as text, and links, images and link
+    reference definitions are not made.
 
     Examples
     --------
     >>> out = markdown_to_html('## (10) Step $S_1$\\n\\n$$S = 0 \\\\tag{10}$$')
     >>> 'id="sec-10-step"' in out, 'id="eq10"' in out, '<span class="eqno">(10)</span>' in out
     (True, True, True)
+    >>> markdown_to_html('<b>x</b> ![i](//h/i.png)', headings=False, trusted=False)
+    '<p>&lt;b&gt;x&lt;/b&gt; ![i](//h/i.png)</p>\\n'
     """
     state = _State() if state is None else state
-    md = _markdown(state)
+    md = _markdown(state, trusted=trusted)
     env: dict = {}
     tokens = md.parse(text, env)
     for i, tok in enumerate(tokens):
@@ -230,8 +246,8 @@ def _code_html(source: str) -> str:
 
 
 def _image(mime: str, data: Any, meta: Mapping[str, Any]) -> str:
-    alt = html.escape(str((meta.get(mime) or {}).get("alt", "figure")))
-    payload = _text(data).replace("\n", "")
+    alt = html_text(str((meta.get(mime) or {}).get("alt", "figure")))
+    payload = re.sub(r"[^A-Za-z0-9+/=]", "", _text(data))  # base64 only: nothing else gets in
     if mime == "image/svg+xml":
         import base64
         payload = base64.b64encode(_text(data).encode("utf-8")).decode("ascii")
@@ -260,7 +276,8 @@ def _output_html(out: Mapping[str, Any], state: _State) -> str:
             [state.records[i] for i in ids if i in state.records]) + "</div>")
     if "text/markdown" in data:
         return ('<div class="output note">'
-                + markdown_to_html(_text(data["text/markdown"]), state=state, headings=False)
+                + markdown_to_html(_text(data["text/markdown"]), state=state, headings=False,
+                                   trusted=False)
                 + "</div>")
     if "text/latex" in data:
         tex = _text(data["text/latex"]).strip()
@@ -482,15 +499,16 @@ def render_html(notebook: Any, *, title: str | None = None) -> str:
     page_title = title
     if page_title is None:
         first = next((s for s in state.sections if s.level == 1), None)
-        page_title = re.sub(r"<[^>]+>", "", first.title_html) if first else "dsclab report"
-    meta_bits = [f"{k}: {html.escape(str(meta[k]))}" for k in
+        page_title = (html.unescape(re.sub(r"<[^>]+>", "", first.title_html)) if first
+                      else "dsclab report")
+    meta_bits = [f"{k}: {html_text(str(meta[k]))}" for k in
                  ("scenario", "dsclab", "python", "built") if meta.get(k)]
     meta_line = f'<p class="meta">{" · ".join(meta_bits)}</p>' if meta_bits else ""
     records = list(state.records.values())
     summary = _summary(records) if records else ""
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
-            f"<title>{html.escape(page_title)}</title><style>{CSS}</style></head>\n<body>"
+            f"<title>{html_text(page_title)}</title><style>{CSS}</style></head>\n<body>"
             f"{_toc(state)}<main><header class=\"top\">{head_html}{meta_line}{summary}</header>"
             f"{body}</main></body></html>\n")
 

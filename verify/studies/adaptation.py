@@ -75,6 +75,7 @@ import numpy as np
 from ...design.errors import ScenarioError
 from ...design.params import check_number
 from ...design.scenario import Scenario
+from ...design.usertext import mpl_literal
 from ...symbolic.adaptation import ADAPTATION_KINDS
 from ..sim.errors import DivergenceError
 from ..sim.simulation import simulate
@@ -363,7 +364,8 @@ class AdaptationStudy:
             ax.grid(True, lw=0.4, alpha=0.6)
             ax.legend(fontsize="small")
         fig.suptitle(f"Remark 6: adaptation schemes over {self.duration:g} s, scenario "
-                     f"{self.scenario!r}\n{self.cycle}, repeated\n{self.disturbance}",
+                     f"{mpl_literal(repr(self.scenario))}\n{self.cycle}, repeated\n"
+                     f"{self.disturbance}",
                      fontsize="medium")
         return fig
 

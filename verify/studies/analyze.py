@@ -36,6 +36,7 @@ from typing import Sequence
 import numpy as np
 
 from ...design.scenario import Scenario
+from ...design.usertext import mpl_literal
 from .error_dynamics import EquilibriumError, error_dynamics, find_equilibrium
 
 __all__ = ["Analysis", "analyze", "filters_figure", "EquilibriumError"]
@@ -306,7 +307,7 @@ def filters_figure(analysis: Analysis, scenario: Scenario, *, factors=(0.1, 1.0,
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=3,
                fontsize=8)
     mode = "â as states" if analysis.ahat is None else "â frozen"
-    fig.suptitle(f"DSC filters vs time scales of the loop ({analysis.scenario}, "
+    fig.suptitle(f"DSC filters vs time scales of the loop ({mpl_literal(analysis.scenario)}, "
                  f"v_r = {analysis.v_r:g} m/s, {mode})")
     if path is not None:
         fig.savefig(path, dpi=130)

@@ -64,6 +64,7 @@ import numpy as np
 
 from ...design.errors import ScenarioError
 from ...design.scenario import Scenario
+from ...design.usertext import mpl_literal
 from ..sim.batch import BatchRunner
 from ..sim.metrics import MetricOptions
 from .sensitivity import check_batchable, evaluate_in_batches
@@ -454,7 +455,7 @@ class Remark5Study:
             loc="center", fontsize="small", frameon=False)
         for ax in axes[len(self.pieces) + 1:]:
             ax.axis("off")
-        fig.suptitle(f"Remark 5 by simulation ({self.scenario}): increasing k, γ and decreasing "
+        fig.suptitle(f"Remark 5 by simulation ({mpl_literal(self.scenario)}): increasing k, γ and decreasing "
                      f"τ, σ should reduce the tracking error (rms after {self.t0:g} s)")
         return fig
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ....design.scenario import Scenario
+from ....design.usertext import mpl_literal
 from ...sim.metrics import UNITS
 from .spec import KEY_METRICS, Axis, SweepSpec
 
@@ -218,7 +219,7 @@ def plot_sweep(spec: SweepSpec, rows: list[dict], out: str | Path, *,
     """
     out = Path(out)
     written: list[Path] = []
-    title = f"sweep of scenario {scenario.name!r}"
+    title = f"sweep of scenario {mpl_literal(repr(scenario.name))}"
     if spec.mode == "grid" and len(spec.axes) == 2:
         a, b = spec.axes
         out.mkdir(parents=True, exist_ok=True)
