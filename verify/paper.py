@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from ..design.outdir import prepare_output_dir
 from ..design.scenario import Scenario
 from .run import RunResult, run_simulation, write_json
 
@@ -193,7 +194,7 @@ def paper_report_step(ctx: PaperContext) -> None:
     line to ``ctx.lines``.
     """
     from .report.build import build_report
-    result = build_report(ctx.scenario, ctx.out, progress=ctx.progress)
+    result = build_report(ctx.scenario, ctx.out, progress=ctx.progress, force=True)
     ctx.files.update({p.name: p for p in result.files.values()})
     ctx.lines.append("")
     ctx.lines.append(f"# the derivation report ({result.seconds:.1f} s): "
@@ -230,10 +231,16 @@ class PaperResult:
 
 
 def run_paper(scenario: Scenario, out: str | Path, *, progress: bool = False) -> PaperResult:
-    """Run every step of :data:`PAPER_STEPS` for ``scenario`` into ``out``."""
+    """Run every step of :data:`PAPER_STEPS` for ``scenario`` into ``out``.
+
+    ``out`` is claimed first (:func:`~dsclab.design.outdir.prepare_output_dir`: a
+    file, or a directory that cannot be created or written, raises
+    :class:`~dsclab.design.errors.OutputError` before anything runs).  Running the
+    job again into the same directory is the normal use: it rewrites its own files
+    there (the sweep starts over, the report is rebuilt) and leaves others alone.
+    """
     t0 = time.perf_counter()
-    ctx = PaperContext(scenario=scenario, out=Path(out), progress=progress)
-    ctx.out.mkdir(parents=True, exist_ok=True)
+    ctx = PaperContext(scenario=scenario, out=prepare_output_dir(out), progress=progress)
     ctx.lines.append(f"dsclab paper: scenario {scenario.name!r} "
                      f"({scenario.simulation.integrator}, dt = {scenario.simulation.dt} s, "
                      f"{scenario.simulation.duration} s)")

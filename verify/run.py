@@ -17,6 +17,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..design.outdir import prepare_output_dir
 from ..design.scenario import Scenario
 from .sim.errors import DivergenceError
 from .sim.simulation import simulate
@@ -69,10 +70,12 @@ def run_simulation(scenario: Scenario, out: str | Path, *, progress: bool = Fals
     """Simulate ``scenario`` and write ``trace.npz``, ``summary.json`` (and the figures) to ``out``.
 
     A diverged run writes ``trace_partial.npz`` (finite samples only) and a
-    summary with the divergence, then re-raises :class:`DivergenceError`.
+    summary with the divergence, then re-raises :class:`DivergenceError`.  ``out`` is
+    claimed before the simulation starts (an unusable one raises
+    :class:`~dsclab.design.errors.OutputError`); files of an earlier run there are
+    overwritten.
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_output_dir(out)
     try:
         trace = simulate(scenario, progress=progress, controller_lib=controller_lib)
     except DivergenceError as exc:

@@ -14,6 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ...design.outdir import prepare_output_dir
 from ...design.scenario import Scenario
 from .args import add_run_options, positive_float
 
@@ -44,6 +45,8 @@ def run(args) -> int:
     """Run the subcommand for parsed ``args``; returns the exit status."""
     from ..studies.analyze import EquilibriumError, analyze
     scenario = Scenario.load(args.scenario)
+    if args.out is not None:   # claimed before the work: a bad --out costs nothing
+        prepare_output_dir(args.out)
     try:
         result = analyze(scenario, v_r=args.v_r, out=args.out,
                          ahat="states" if args.ahat_frozen is None else tuple(args.ahat_frozen))

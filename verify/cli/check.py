@@ -13,6 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ...design.outdir import prepare_output_file
 from .args import wants_progress
 
 __all__ = ["add_parser", "run"]
@@ -46,6 +47,8 @@ def _stderr_progress(spec) -> None:  # pragma: no cover - interactive only
 def run(args) -> int:
     """Run the subcommand for parsed ``args``; returns the exit status."""
     from ..studies.checks import UnknownCheckError, run_checks
+    if args.out is not None:   # claimed before the checks run: a bad --out costs nothing
+        prepare_output_file(args.out)
     try:
         report = run_checks(only=args.only,
                             progress=_stderr_progress if wants_progress(args) else None)
@@ -55,6 +58,5 @@ def run(args) -> int:
     text = report.to_json() if args.format == "json" else report.to_table()
     print(text)
     if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text + "\n", encoding="utf-8")
     return 0 if report.ok else 1

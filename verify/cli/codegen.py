@@ -14,6 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ...design.outdir import prepare_output_dir
 from ...design.scenario import Scenario
 
 __all__ = ["add_parser", "run"]
@@ -64,10 +65,7 @@ def run(args) -> int:
 
     from ...design.codegen import FileExistsInOutput, render, write
     scenario = Scenario.load(args.scenario)
-    if args.out.exists() and not args.out.is_dir():
-        print(f"dsclab codegen: error: --out: expected a directory, got the file {args.out}",
-              file=sys.stderr)
-        return 2
+    prepare_output_dir(args.out)   # a file or an unwritable DIR: OutputError, exit 2
     gen = render(scenario, gains=args.gains, real=args.real,
                  discretization=args.discretization, int_type=args.int,
                  with_plant=args.with_plant, harness=args.harness, casadi_files=args.casadi)

@@ -13,6 +13,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ...design.outdir import prepare_output_dir
+
 __all__ = ["add_parser", "run"]
 
 
@@ -39,6 +41,8 @@ def run(args) -> int:
     import json as _json
 
     from ..studies.complexity import complexity
+    if args.out is not None:   # claimed before the work: a bad --out costs nothing
+        prepare_output_dir(args.out)
     table = complexity(timing=not args.no_timing)
     print(table.to_text() if args.format == "table" else _json.dumps(table.to_dict(), indent=2))
     if args.out is not None:

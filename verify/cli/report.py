@@ -21,8 +21,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     >>> p = argparse.ArgumentParser(); sub = p.add_subparsers(dest='command')
     >>> _ = add_parser(sub)
     >>> a = p.parse_args(['report', '--format', 'html'])
-    >>> a.command, a.scenario, str(a.out), a.format
-    ('report', 'paper', 'out/report', ('html',))
+    >>> a.command, a.scenario, str(a.out), a.format, a.force
+    ('report', 'paper', 'out/report', ('html',), False)
     """
     def formats(text: str) -> tuple[str, ...]:
         try:
@@ -37,10 +37,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "derived with dsclab and checked, then Section IV's simulations, "
                     "complexity and adaptation studies) on a fresh kernel and write "
                     "DIR/derivation.ipynb and DIR/derivation.html (MathML, embedded figures, "
-                    "no network needed).")
+                    "no network needed). An existing report in DIR is not overwritten "
+                    "without --force.")
     add_scenario_option(rep)
     rep.add_argument("--out", type=Path, default=Path("out/report"), metavar="DIR",
                      help="output directory")
+    rep.add_argument("--force", action="store_true",
+                     help="overwrite a report already in DIR")
     rep.add_argument("--format", type=formats, default=FORMATS, metavar="ipynb,html",
                      help="comma-separated output formats")
     rep.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
@@ -52,12 +55,15 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args) -> int:
     """Run ``dsclab report`` for parsed ``args``; returns the exit status.
 
-    A bad scenario raises :class:`~dsclab.design.errors.ScenarioError` (``main``
-    reports it with status 2); a failing cell prints one line and returns 1.
+    A bad scenario raises :class:`~dsclab.design.errors.ScenarioError`, an unusable
+    ``--out`` (or one holding a report, without ``--force``)
+    :class:`~dsclab.design.errors.OutputError` (``main`` reports either with
+    status 2); a failing cell prints one line and returns 1.
     """
     progress = wants_progress(args)
     try:
-        result = build_report(args.scenario, args.out, formats=args.format, progress=progress)
+        result = build_report(args.scenario, args.out, formats=args.format, progress=progress,
+                              force=args.force)
     except ReportError as exc:
         print(f"dsclab report: {exc}", file=sys.stderr)
         return 1

@@ -42,6 +42,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Sequence
 
+from ...design.outdir import prepare_output_dir
 from ...design.scenario import BUILTIN_SCENARIOS, Scenario
 
 __all__ = ["SOURCE", "FORMATS", "ReportError", "ReportResult", "report_source", "notebook_for",
@@ -250,7 +251,7 @@ def _scenario_arg(scenario: str | Path | Scenario, tmp: Path) -> tuple[str, str]
 
 def build_report(scenario: str | Path | Scenario = "paper", out: str | Path = "out/report", *,
                  formats: Sequence[str] | str = FORMATS, progress: bool = False,
-                 timeout: int = CELL_TIMEOUT) -> ReportResult:
+                 timeout: int = CELL_TIMEOUT, force: bool = False) -> ReportResult:
     """Execute the derivation notebook for ``scenario`` and write it to ``out``.
 
     Parameters
@@ -266,6 +267,10 @@ def build_report(scenario: str | Path | Scenario = "paper", out: str | Path = "o
         Name each cell on stderr as it starts.
     timeout
         Per-cell time limit (s).
+    force
+        Overwrite a report already in ``out`` (the ``derivation.*`` files of the
+        requested formats); without it such a directory is refused before
+        anything runs, as ``dsclab codegen`` and ``dsclab sweep`` do.
 
     Returns
     -------
@@ -275,6 +280,9 @@ def build_report(scenario: str | Path | Scenario = "paper", out: str | Path = "o
     ------
     dsclab.design.errors.ScenarioError
         For an invalid scenario (before anything runs).
+    dsclab.design.errors.OutputError
+        When ``out`` cannot be used (a file, not writable) or already holds a
+        report and ``force`` is false (before anything runs).
     ReportError
         When a cell fails (the partly executed notebook is still written as
         ``derivation.ipynb`` when that format is requested) or the HTML cannot
@@ -289,10 +297,11 @@ def build_report(scenario: str | Path | Scenario = "paper", out: str | Path = "o
     out = Path(out)
     with tempfile.TemporaryDirectory(prefix="dsclab-report-") as tmp:
         arg, name = _scenario_arg(scenario, Path(tmp))
+        prepare_output_dir(out, force=force, owned=[f"derivation.{f}" for f in formats],
+                           what="a report")
         nb = notebook_for(arg)
         nb.metadata["dsclab"] = {"scenario": name, "dsclab": metadata.version("dsclab"),
                                  "python": platform.python_version()}
-        out.mkdir(parents=True, exist_ok=True)
         files: dict[str, Path] = {}
         t_exec = time.perf_counter()
         try:

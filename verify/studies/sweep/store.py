@@ -44,6 +44,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ....design.outdir import prepare_output_dir
 from ....design.scenario import Scenario
 from ...sim.metrics import METRICS, UNITS, MetricOptions
 from .spec import KEY_METRICS, SweepError, SweepRun, SweepSpec
@@ -358,6 +359,7 @@ class _dir_lock:
         self.fd: int | None = None
 
     def __enter__(self):
+        prepare_output_dir(self.path.parent)   # a clear OutputError before the lock file
         try:
             import fcntl
         except ImportError:  # pragma: no cover (not POSIX: no lock)
