@@ -86,3 +86,22 @@ def test_the_formatter_check_can_fail():
     p = argparse.ArgumentParser(formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     a = p.add_argument("--x", default=None, help="x (default: the scenario's)")
     assert p._get_formatter()._expand_help(a).count("(default") == 2
+
+
+def test_dsclab_warnings_print_as_one_line(capsys, monkeypatch):
+    """A DsclabWarning raised inside a command is one ``dsclab: warning:`` line on stderr."""
+    import warnings
+
+    from dsclab.design.errors import DsclabWarning
+    from dsclab.verify.cli import check
+
+    def warn_and_succeed(args):
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            warnings.warn("first line\nsecond line", DsclabWarning, stacklevel=1)
+        return 0
+
+    monkeypatch.setattr(check, "run", warn_and_succeed)
+    assert main(["check"]) == 0
+    assert capsys.readouterr().err == "dsclab: warning: first line second line\n"
+    assert warnings.showwarning.__name__ != "show"   # restored after main

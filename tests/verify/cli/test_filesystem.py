@@ -203,5 +203,7 @@ def test_an_unusable_cache_dir_is_one_warning_and_the_run_goes_on(tiny, tmp_path
     proc = _dsclab(["simulate", "--scenario", tiny, "--noise", "off", "--out",
                     str(tmp_path / "run"), "--progress", "off"], env=env)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stderr.count("CacheWarning") == 1 and "Traceback" not in proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("dsclab: warning: "), proc.stderr
+    assert "cannot be used" in lines[0] and "Traceback" not in proc.stderr
     assert (tmp_path / "run" / "trace.npz").exists()
