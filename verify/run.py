@@ -19,7 +19,7 @@ from pathlib import Path
 
 from ..design.outdir import prepare_output_dir
 from ..design.scenario import Scenario
-from .sim.errors import DivergenceError
+from .sim.errors import DivergenceError, IntegratorError
 from .sim.simulation import simulate
 from .sim.trace import Trace
 
@@ -70,7 +70,9 @@ def run_simulation(scenario: Scenario, out: str | Path, *, progress: bool = Fals
     """Simulate ``scenario`` and write ``trace.npz``, ``summary.json`` (and the figures) to ``out``.
 
     A diverged run writes ``trace_partial.npz`` (finite samples only) and a
-    summary with the divergence, then re-raises :class:`DivergenceError`.  ``out`` is
+    summary with the divergence, then re-raises :class:`DivergenceError`; a run
+    whose integrator failed does the same with :class:`IntegratorError` (the
+    summary's ``integrator_failed`` says when, the step and the solver's message).  ``out`` is
     claimed before the simulation starts (an unusable one raises
     :class:`~dsclab.design.errors.OutputError`); files of an earlier run there are
     overwritten.
@@ -83,6 +85,13 @@ def run_simulation(scenario: Scenario, out: str | Path, *, progress: bool = Fals
             exc.partial.save(out / "trace_partial.npz")
         write_json(out / "summary.json", {"scenario": scenario.name, "diverged": {
             "time": exc.time, "signal": exc.signal, "value": exc.value, "message": str(exc)}})
+        raise
+    except IntegratorError as exc:
+        if exc.partial is not None and exc.partial.n > 0:
+            exc.partial.save(out / "trace_partial.npz")
+        write_json(out / "summary.json", {"scenario": scenario.name, "integrator_failed": {
+            "integrator": exc.integrator, "time": exc.time, "step": exc.step,
+            "message": exc.solver_message, "error": str(exc)}})
         raise
     summary = trace.summary()
     files = {"trace": trace.save(out / "trace.npz"),

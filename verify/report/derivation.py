@@ -39,6 +39,7 @@ SCENARIO = "paper"
 # %%
 import sympy as sp
 from dsclab.design import Scenario
+from dsclab.design.usertext import md_text
 from dsclab.symbolic import signals as sg
 from dsclab.symbolic import symbols as sy
 from dsclab.verify.report.notebook import (
@@ -49,11 +50,12 @@ from dsclab.verify.report.notebook import (
     display,
     feature,
     show,
+    tracking_table,
 )
 
 scenario = Scenario.load(SCENARIO)
 checks = CheckLog()
-display(Note(f"Scenario for Section IV: **{scenario.name}** — {scenario.description}"))
+display(Note(f"Scenario for Section IV: **{md_text(scenario.name)}** — {md_text(scenario.description)}"))
 
 # %% [markdown]
 # ## II. Problem statement: the model (1)–(9)
@@ -514,23 +516,33 @@ checks.run("section4-units", "section4-kt")
 # simulation; hollow markers are the curves digitized from the paper's figures.
 
 # %%
-from dsclab.verify import DivergenceError, simulate
+from dsclab.verify import DivergenceError, IntegratorError, simulate
 from dsclab.verify.report.figures import fig2, fig3
 from dsclab.verify.report.paper_data import compare
 
 
 def run(s):
-    """Simulate ``s``; on divergence, the finite part and the reason."""
+    """Simulate ``s``; when it diverges or its integrator fails, the good part and the reason."""
     try:
         return simulate(s), None
-    except DivergenceError as exc:
+    except (DivergenceError, IntegratorError) as exc:
         return exc.partial, str(exc)
 
 
+duration = scenario.simulation.duration
+paper = Scenario.paper()
+if (scenario.physical, scenario.gains, scenario.reference) != (paper.physical, paper.gains,
+                                                               paper.reference):
+    display(Note("This scenario is not the paper's robot, gains and reference: the markers "
+                 "below are the paper's curves, shown for orientation only."))
+if duration < paper.simulation.duration:
+    display(Note(f"The scenario runs {duration:g} s; the paper's figures show "
+                 f"{paper.simulation.duration:g} s, so only the digitized points up to "
+                 f"{duration:g} s are compared."))
 dsc_scenario = scenario.with_controller(kind="dsc")
 trace, dsc_problem = run(dsc_scenario)
 if dsc_problem:
-    display(Note(f"The DSC run diverged: {dsc_problem}"))
+    display(Note(f"The DSC run stopped: {dsc_problem}"))
 have_backstepping = feature("dsclab.symbolic.backstepping")
 bs_trace, bs_problem = (run(dsc_scenario.with_controller(kind="backstepping"))
                         if have_backstepping else (None, None))
@@ -555,16 +567,9 @@ if bs_trace is None:
                  "comparison is left out."))
 else:
     if bs_problem:
-        display(Note(f"The backstepping run diverged: {bs_problem}"))
-    rows = []
-    for label, tr in (("DSC", trace), ("backstepping", bs_trace)):
-        sm = tr.summary()
-        rows.append(f"  {label:<13} {sm['S11']['rms']:10.4f} {sm['S12']['rms']:10.4f} "
-                    f"{sm['Sbar13']['rms']:12.4f} {sm['max_abs_u']:10.2f}")
-    t_settle = trace.summary()["t_settle"]
-    display(Text("\n".join([f"  {'controller':<13} {'S11 rms/m':>10} {'S12 rms/m':>10} "
-                            f"{'S̄13 rms/rad':>12} {'max|u|/V':>10}"] + rows),
-                 title=f"tracking errors after t = {t_settle:g} s"))
+        display(Note(f"The backstepping run stopped: {bs_problem}"))
+    # the paper's comparison is after the transient: the errors from t = 20 s on
+    display(tracking_table([("DSC", trace), ("backstepping", bs_trace)], duration=duration))
     display(Text(compare(bs_trace, controller="backstepping").to_text(),
                  title="backstepping simulation − paper's backstepping curve"))
 
@@ -597,7 +602,9 @@ else:
 if feature("dsclab.verify.studies.adaptation"):
     from dsclab.verify.studies.adaptation import adaptation_study
 
-    study = adaptation_study(dsc_scenario, duration=600.0)
+    # its own 600 s of the repeated reference, whatever the scenario's horizon; with the
+    # fixed-step RK4, as cvodes would restart at each of the 600 000 holds of the disturbance
+    study = adaptation_study(dsc_scenario.with_simulation(integrator="rk4"), duration=600.0)
     display(Text(study.report()),
             Picture(study.figure(), alt="Remark 6: estimates and tracking error over 600 s "
                                         "for sigma-modification, e-modification, projection"))

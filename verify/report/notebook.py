@@ -45,6 +45,7 @@ __all__ = [
     "CHECK_MIME", "TABLE_MIME", "VERDICT_STYLE", "VERDICT_ORDER", "latex", "latex_name",
     "Equation", "Note", "Text", "Picture", "CheckCard", "CheckTable", "CheckLog", "display",
     "show", "feature", "check_card_html", "check_table_html", "verdict_badge", "check_record",
+    "tracking_table", "needs_duration",
 ]
 
 #: MIME type of one check's result (the dict of :meth:`CheckResult.to_dict`) in a cell output.
@@ -506,3 +507,64 @@ def feature(module: str) -> bool:
     except ModuleNotFoundError:
         return False
 
+
+# --------------------------------------------------------------------------------------
+# Section IV: what a section needs from the run
+# --------------------------------------------------------------------------------------
+
+def needs_duration(what: str, *, needed: float, duration: float) -> Note | None:
+    """A :class:`Note` saying that ``what`` needs a run longer than ``needed`` s, or ``None``.
+
+    Examples
+    --------
+    >>> needs_duration('This table', needed=20.0, duration=5.0).markdown
+    'This table needs a run longer than 20 s; the scenario runs 5 s.'
+    >>> needs_duration('This table', needed=20.0, duration=20.001) is None
+    True
+    """
+    if duration > needed:
+        return None
+    return Note(f"{what} needs a run longer than {needed:g} s; the scenario runs {duration:g} s.")
+
+
+def tracking_table(runs: Sequence[tuple[str, Any]], *, duration: float,
+                   t_settle: float = 20.0) -> Note | Text:
+    """rms of S11, S12, S̄13 after ``t_settle`` and max |u| per run, as in Fig. 2(b)–(d).
+
+    Parameters
+    ----------
+    runs
+        (label, trace) pairs; a trace is a :class:`~dsclab.verify.sim.trace.Trace`
+        (possibly the partial trace of a run that stopped).
+    duration
+        The scenario's horizon (s).
+    t_settle
+        Errors are measured from this time on (s).
+
+    Returns
+    -------
+    Text or Note
+        The table; a :class:`Note` saying what it needs when the scenario ends
+        at or before ``t_settle``.  A run that stopped before ``t_settle`` gets
+        a row saying where it stopped.
+
+    Examples
+    --------
+    >>> tracking_table([], duration=5.0).markdown  # doctest: +ELLIPSIS
+    'The table of tracking errors after t = 20 s needs a run longer than 20 s; ...'
+    """
+    short = needs_duration(f"The table of tracking errors after t = {t_settle:g} s",
+                           needed=t_settle, duration=duration)
+    if short is not None:
+        return short
+    rows = [f"  {'controller':<13} {'S11 rms/m':>10} {'S12 rms/m':>10} "
+            f"{'S̄13 rms/rad':>12} {'max|u|/V':>10}"]
+    for label, tr in runs:
+        sm = tr.summary(t_settle=t_settle) if tr is not None and tr.n else None
+        if sm is None or sm["S11"]["rms"] is None:
+            end = f"{float(tr.t[-1]):g} s" if tr is not None and tr.n else "the start"
+            rows.append(f"  {label:<13} stopped at {end}, before t = {t_settle:g} s")
+            continue
+        rows.append(f"  {label:<13} {sm['S11']['rms']:10.4f} {sm['S12']['rms']:10.4f} "
+                    f"{sm['Sbar13']['rms']:12.4f} {sm['max_abs_u']:10.2f}")
+    return Text("\n".join(rows), title=f"tracking errors after t = {t_settle:g} s")

@@ -50,7 +50,8 @@ class IntegratorError(RuntimeError):
     Attributes
     ----------
     time : float
-        Simulated time at which the failing integration interval starts (s).
+        Simulated time of the failure (s): the solver's own t when it says, else the
+        start of the failing integration interval.
     integrator : str
         The integrator's name, e.g. ``'cvodes'``.
     step : float or None

@@ -1,4 +1,4 @@
-"""Closed-loop simulation of a scenario: compiled RK4 (default) or CasADi's cvodes.
+"""Closed-loop simulation of a scenario: compiled RK4 (default) or CasADi's cvodes (:mod:`.cvodes`).
 
 Examples
 --------
@@ -19,11 +19,13 @@ import numpy as np
 from ...design.functions import N_X, X_LAYOUT, Y_LAYOUT, closed_loop_function
 from ...design.initial import initial_state
 from ...design.scenario import Scenario
-from .errors import DivergenceError
+from .cvodes import HINT as CVODES_HINT
+from .cvodes import SolverFailure, compiled_rhs, cvodes_chunks
+from .errors import DivergenceError, IntegratorError
 from .rollout import DEFAULT_CHUNK, Rollout
 from .trace import Trace
 
-__all__ = ["simulate", "initial_state", "parameter_vector", "X_NAMES", "Y_NAMES"]
+__all__ = ["simulate", "initial_state", "parameter_vector", "X_NAMES", "Y_NAMES", "HINTS"]
 
 _X_LABELS = ["x", "y", "theta", "v1", "v2", "ia1", "ia2", "x_r", "y_r", "theta_r",
              "x2f1", "x2f2", "x3f1", "x3f2", "ahat1", "ahat2", "ahat3", "ahat4"]
@@ -43,8 +45,13 @@ def _names(layout, labels):
 X_NAMES = _names(X_LAYOUT, _X_LABELS)
 Y_NAMES = _names(Y_LAYOUT, _Y_LABELS)
 
-_HINT = ("try --integrator cvodes, a smaller --dt, or gentler gains "
-         "(larger tau2/tau3 or delta1/delta2, smaller gamma)")
+_GENTLER = "gentler gains (larger tau2/tau3 or delta1/delta2, smaller gamma)"
+#: What to try after a divergence, by integrator: never the integrator already in use.
+HINTS = {
+    "rk4": f"try --integrator cvodes, a smaller --dt, or {_GENTLER}",
+    "cvodes": (f"try tighter simulation.rtol / simulation.atol, --integrator rk4 with a "
+               f"smaller --dt, or {_GENTLER}"),
+}
 
 
 def parameter_vector(scenario: Scenario) -> np.ndarray:
@@ -102,10 +109,10 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     progress
         Show a progress bar on stderr.
     force_vm
-        Use CasADi's virtual machine instead of compiled C (RK4 only).
+        Use CasADi's virtual machine instead of compiled C.
     chunk
-        RK4 steps per compiled call (divergence is checked and progress shown
-        after each call).
+        RK4 steps per compiled call, or cvodes segments per call (divergence is
+        checked and progress shown after each call).
     controller_lib
         Path of a shared library written by ``dsclab codegen``: run its
         compiled ``dsc_controller_step`` (through ``casadi.external``) as a
@@ -118,7 +125,13 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     DivergenceError
         When a signal becomes non-finite or exceeds ``simulation.max_abs``;
         it carries the time, the signal and the partial trace up to there.
+    IntegratorError
+        When cvodes itself fails (:mod:`dsclab.verify.sim.cvodes`); it carries
+        the time, the step size and the solver's message, and the partial trace
+        up to the last good sample.  Never reported as a divergence.
     """
+    from .budget import check_trace
+    check_trace(scenario)  # BudgetError before any array: see dsclab.verify.sim.budget
     opts = scenario.simulation
     n, dt = opts.n_steps, opts.dt
     t = np.arange(n + 1) * dt
@@ -144,12 +157,13 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
                          discretization=opts.discretization, controller_lib=controller_lib,
                          controller=scenario.controller)
     rk4 = opts.integrator == "rk4"
-    meta.update(native=rk4 and (roll.binary.native or controller_lib is not None),
-                compile_seconds=roll.binary.compile_seconds)
+    native = (roll.binary.native or controller_lib is not None) if rk4 else \
+        compiled_rhs(scenario, force_vm=force_vm)[1]  # cvodes: its right-hand side is C
+    meta.update(native=native, compile_seconds=roll.binary.compile_seconds)
     if rk4:
         runner = _rk4_chunks(roll, p, dt, t, tau_d, X, Y)
     else:
-        runner = _cvodes_chunks(scenario, p, t, tau_d, X, chunk)
+        runner = cvodes_chunks(scenario, p, t, X, chunk=chunk, force_vm=force_vm)
         mapped: dict[int, ca.Function] = {}
     outputs = roll.outputs_fn
 
@@ -157,24 +171,49 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
         meta["diverged"] = {"time": float(t[k]), "signal": name, "value": value}
         partial = _to_trace(t[:k], X[:, :k], Y[:, :k], tau_d[:, :k], meta)
         return DivergenceError(time=float(t[k]), signal=name, value=value,
-                               bound=opts.max_abs, hint=_HINT, partial=partial)
+                               bound=opts.max_abs, hint=HINTS[opts.integrator],
+                               partial=partial)
+
+    def outputs_at(start: int, stop: int) -> None:
+        m = stop - start
+        if m not in mapped:
+            mapped[m] = outputs.map(m)
+        Y[:, start:stop] = np.asarray(mapped[m](t[start:stop], X[:, start:stop], p))
+
+    def check(start: int, stop: int) -> None:
+        bad = _first_bad(X[:, start + 1:stop + 1], Y[:, start:stop], opts.max_abs)
+        if bad is not None:
+            j, name, value = bad
+            # column j of X is sample start+1+j; of Y, sample start+j
+            raise diverged(start + j + (1 if name in X_NAMES else 0), name, value)
 
     t_run = time.perf_counter()
     bar = _progress(progress, opts.duration, f"simulate {scenario.name} ({opts.integrator})")
     try:
+        done = 0
         for start, stop in runner:
             if not rk4:
-                m = stop - start
-                if m not in mapped:
-                    mapped[m] = outputs.map(m)
-                Y[:, start:stop] = np.asarray(mapped[m](t[start:stop], X[:, start:stop], p))
-            bad = _first_bad(X[:, start + 1:stop + 1], Y[:, start:stop], opts.max_abs)
-            if bad is not None:
-                j, name, value = bad
-                # column j of X is sample start+1+j; of Y, sample start+j
-                raise diverged(start + j + (1 if name in X_NAMES else 0), name, value)
+                outputs_at(start, stop)
+            check(start, stop)
+            done = stop
             if bar is not None:
                 bar.update(round((stop - start) * dt, 6))
+    except SolverFailure as exc:
+        good = min(exc.good, n + 1)
+        if good - 1 > done:  # samples of the failing block that the solver still got right
+            outputs_at(done, good - 1)
+            check(done, good - 1)
+        if good > 0:
+            Y[:, good - 1] = np.asarray(outputs(t[good - 1], X[:, good - 1], p)).ravel()
+            bad = _first_bad(X[:, good - 1:good], Y[:, good - 1:good], opts.max_abs)
+            if bad is not None:
+                raise diverged(good - 1, bad[1], bad[2]) from None
+        meta["integrator_failed"] = {"time": exc.time, "step": exc.step,
+                                     "message": exc.message}
+        raise IntegratorError(time=exc.time, integrator=opts.integrator, step=exc.step,
+                              solver_message=exc.message, hint=CVODES_HINT,
+                              partial=_to_trace(t[:good], X[:, :good], Y[:, :good],
+                                                tau_d[:, :good], meta)) from None
     finally:
         if bar is not None:
             bar.close()
@@ -219,34 +258,4 @@ def _rk4_chunks(roll: Rollout, p, dt, t, tau_d, X, Y):
             raise RuntimeError(f"compiled rollout returned error code {buf.ret()}")
         X[:, start + 1:stop + 1] = Xo[:, :m]
         Y[:, start:stop] = Yo[:, :m]
-        yield start, stop
-
-
-def _cvodes_chunks(scenario: Scenario, p, t, tau_d, X, chunk: int):
-    """cvodes on the closed loop; the disturbance is piecewise constant on the grid."""
-    opts = scenario.simulation
-    f = closed_loop_function(scenario.reference, scenario.controller)
-    x = ca.SX.sym("x", N_X)
-    clock = ca.SX.sym("clock")      # absolute time as a state, so one integrator serves all chunks
-    d = ca.SX.sym("d", 2)
-    par = ca.SX.sym("p", p.size)
-    xdot = f(clock, x, par, d)[0]
-    dae = {"x": ca.vertcat(x, clock), "p": par, "u": d, "ode": ca.vertcat(xdot, 1)}
-    n = t.size - 1
-    dt = opts.dt
-    cache: dict[int, ca.Function] = {}
-    for start in range(0, n, chunk):
-        stop = min(start + chunk, n)
-        m = stop - start
-        if m not in cache:
-            cache[m] = ca.integrator("cl", "cvodes", dae, 0.0, dt * np.arange(1, m + 1),
-                                     {"abstol": opts.atol, "reltol": opts.rtol,
-                                      "max_num_steps": 100000})
-        x0 = np.concatenate([X[:, start], [t[start]]])
-        try:
-            res = cache[m](x0=x0, p=p, u=tau_d[:, start:stop])
-            xf = np.asarray(res["xf"])[:N_X]
-        except RuntimeError:
-            xf = np.full((N_X, m), np.nan)
-        X[:, start + 1:stop + 1] = xf
         yield start, stop
