@@ -44,11 +44,19 @@ def check_number(field: str, value: Any, *, positive: bool = False, nonneg: bool
     Traceback (most recent call last):
     ...
     dsclab.design.errors.ScenarioError: gains.k1: expected a finite number, got nan
+    >>> check_number('gains.k1', 10**400)
+    Traceback (most recent call last):
+    ...
+    dsclab.design.errors.ScenarioError: gains.k1: expected a number that fits a float (magnitude below 1.8e308) (an integer of 401 digits)
     """
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         kind = "a positive number" if positive else "a number"
         raise ScenarioError(field, kind, value)
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:   # an integer beyond the float range (about 1.8e308)
+        raise ScenarioError(field, "a number that fits a float (magnitude below 1.8e308)",
+                            detail=f"an integer of {len(str(abs(value)))} digits") from None
     if not math.isfinite(value):
         raise ScenarioError(field, "a finite number", value)
     if positive and value <= 0:

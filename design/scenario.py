@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import stat
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -32,11 +34,20 @@ from .errors import ScenarioError
 from .params import Gains, PhysicalParams, check_number
 from .schedule import Schedule
 
-__all__ = ["read_toml", "Initial", "Disturbance", "SimulationOptions", "ControllerOptions", "Scenario",
+__all__ = ["read_toml", "MAX_FILE_BYTES", "MAX_DEPTH", "MAX_SEED", "Initial", "Disturbance", "SimulationOptions", "ControllerOptions", "Scenario",
            "BUILTIN_SCENARIOS"]
 
 #: Built-in scenario names.
 BUILTIN_SCENARIOS = ("paper", "paper-noise-free")
+
+#: Largest scenario or ranges file :func:`read_toml` reads (bytes): 1 MiB.
+MAX_FILE_BYTES = 2**20
+#: Deepest nesting of tables and arrays :func:`read_toml` accepts (a scenario needs 4).
+MAX_DEPTH = 16
+#: Largest disturbance seed: it must fit a signed 64-bit integer (NumPy, traces, C).
+MAX_SEED = 2**63 - 1
+#: Most integration steps duration / dt may give (integers are exact in a float up to here).
+MAX_STEPS = 2**53
 
 _SCENARIO_DIR = Path(__file__).parent / "scenarios"
 _INTEGRATORS = ("rk4", "cvodes")
@@ -77,7 +88,15 @@ def _check_choice(fieldname: str, value: Any, choices: tuple[str, ...]) -> str:
 
 
 def read_toml(path: str | Path, *, what: str) -> dict:
-    """Parse a TOML file; an unreadable file or invalid TOML is a one-line :class:`ScenarioError`.
+    """Parse a TOML file; any fault is a one-line :class:`ScenarioError` naming the file.
+
+    The file is opened in binary and at most :data:`MAX_FILE_BYTES` + 1 bytes are
+    read, so a huge file, ``/dev/zero`` or a never-ending pipe is refused at once.
+    Refused, each in one line naming ``path``: a missing or unreadable file, a
+    directory, more than :data:`MAX_FILE_BYTES` bytes, a NUL byte (a binary
+    file), text that is not UTF-8, invalid TOML, an integer literal too long to
+    convert, and arrays or inline tables nested deeper than :data:`MAX_DEPTH`
+    (the dotted path of the first too-deep value is named).
 
     Examples
     --------
@@ -85,16 +104,84 @@ def read_toml(path: str | Path, *, what: str) -> dict:
     Traceback (most recent call last):
     ...
     dsclab.design.errors.ScenarioError: no-such.toml: expected a readable file (...)
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "bin.toml"
+    >>> _ = f.write_bytes(b"name = 'x'" + bytes(1))
+    >>> read_toml(f, what="a scenario file")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    dsclab.design.errors.ScenarioError: ...bin.toml: expected a text file (a NUL byte at offset 10: is it binary?)
     """
     path = Path(path)
+    where = str(path)
+    data = _read_capped(path, what)
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise ScenarioError(where, "a text file", detail=f"a NUL byte at offset {nul}: is it binary?")
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(str(path), what, detail=exc.strerror or str(exc)) from None
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise ScenarioError(where, "UTF-8 text", detail=f"byte 0x{data[exc.start]:02x} on line "
+                                                        f"{line} is not UTF-8") from None
     try:
-        return tomllib.loads(text)
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(str(path), "valid TOML", detail=str(exc)) from None
+        raise ScenarioError(where, "valid TOML", detail=str(exc)) from None
+    except RecursionError:
+        raise ScenarioError(where, f"arrays and tables nested at most {MAX_DEPTH} deep",
+                            detail="nested too deep to parse") from None
+    except ValueError as exc:   # e.g. an integer literal of more than 4300 digits
+        raise ScenarioError(where, "valid TOML", detail=" ".join(str(exc).split())[:200]) from None
+    _check_depth(where, doc)
+    return doc
+
+
+def _read_capped(path: Path, what: str) -> bytes:
+    """At most MAX_FILE_BYTES bytes of ``path``, else a one-line ScenarioError."""
+    where = str(path)
+    try:
+        # O_NONBLOCK: opening a FIFO without a writer must not hang
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except IsADirectoryError:
+        raise ScenarioError(where, what, detail="is a directory") from None
+    except OSError as exc:
+        raise ScenarioError(where, what, detail=exc.strerror or str(exc)) from None
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise ScenarioError(where, what, detail="is a directory")
+        if stat.S_ISREG(st.st_mode) and st.st_size > MAX_FILE_BYTES:
+            raise ScenarioError(where, f"a file of at most {MAX_FILE_BYTES} bytes",
+                                detail=f"it has {st.st_size} bytes")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb", closefd=True) as fh:
+            fd = -1
+            data = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ScenarioError(where, what, detail=exc.strerror or str(exc)) from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
+    if len(data) > MAX_FILE_BYTES:
+        raise ScenarioError(where, f"a file of at most {MAX_FILE_BYTES} bytes",
+                            detail="it is larger (or endless)")
+    return data
+
+
+def _check_depth(where: str, doc: Mapping[str, Any]) -> None:
+    """Refuse values nested deeper than MAX_DEPTH (an explicit stack: no recursion)."""
+    stack: list[tuple[str, Any, int]] = [("", doc, 0)]
+    while stack:
+        name, value, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise ScenarioError(f"{where}: {name}", f"arrays and tables nested at most "
+                                                    f"{MAX_DEPTH} deep")
+        if isinstance(value, Mapping):
+            stack += [(f"{name}.{k}" if name else str(k), v, depth + 1) for k, v in value.items()]
+        elif isinstance(value, list):
+            stack += [(f"{name}[{i}]", v, depth + 1) for i, v in enumerate(value)]
 
 
 @dataclass(frozen=True)
@@ -143,17 +230,25 @@ class Disturbance:
         """Standard deviation √variance."""
         return math.sqrt(self.variance)
 
+    def __post_init__(self):
+        _check_choice("disturbance.kind", self.kind, _DISTURBANCES)
+        object.__setattr__(self, "variance", check_number("disturbance.variance", self.variance,
+                                                          nonneg=True))
+        seed = self.seed
+        if isinstance(seed, np.integer):
+            seed = int(seed)
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+            raise ScenarioError("disturbance.seed", "an integer in [0, 2**63 - 1]", seed)
+        object.__setattr__(self, "seed", seed)
+        object.__setattr__(self, "hold", check_number("disturbance.hold", self.hold,
+                                                      positive=True))
+
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Disturbance":
         _check_table("disturbance", data, {"kind": True, "variance": False, "seed": False,
                                            "hold": False})
-        kind = _check_choice("disturbance.kind", data["kind"], _DISTURBANCES)
-        variance = check_number("disturbance.variance", data.get("variance", 0.5), nonneg=True)
-        seed = data.get("seed", 0)
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ScenarioError("disturbance.seed", "a non-negative integer", seed)
-        hold = check_number("disturbance.hold", data.get("hold", 0.001), positive=True)
-        return cls(kind=kind, variance=variance, seed=seed, hold=hold)
+        return cls(kind=data["kind"], variance=data.get("variance", 0.5),
+                   seed=data.get("seed", 0), hold=data.get("hold", 0.001))
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -205,7 +300,7 @@ class ControllerOptions:
         _check_choice("controller.kind", self.kind, _CONTROLLER_KINDS)
         _check_choice("controller.adaptation", self.adaptation, _ADAPTATIONS)
         for name in ("nu", "ahat_max"):
-            value = _check_vector(f"controller.{name}", list(getattr(self, name)), 4)
+            value = _check_vector(f"controller.{name}", getattr(self, name), 4)
             for i, v in enumerate(value):
                 check_number(f"controller.{name}[{i}]", v, positive=True)
             object.__setattr__(self, name, value)
@@ -257,6 +352,9 @@ class SimulationOptions:
                                 self.discretization)
         if self.dt > self.duration:
             raise ScenarioError("simulation.dt", f"at most the duration {self.duration}", self.dt)
+        if not self.duration / self.dt <= MAX_STEPS:   # the step count must be an exact integer
+            raise ScenarioError("simulation.dt", f"a step giving at most 2**53 steps over the "
+                                                 f"duration {self.duration:g} s", self.dt)
 
     @property
     def n_steps(self) -> int:
@@ -297,6 +395,10 @@ class Scenario:
     assumptions: tuple[str, ...] = ()
 
     def __post_init__(self):
+        dist = self.disturbance
+        if dist.kind != "none" and not self.simulation.duration / dist.hold <= MAX_STEPS:
+            raise ScenarioError("disturbance.hold", "a hold giving at most 2**53 noise draws "
+                                f"over the duration {self.simulation.duration:g} s", dist.hold)
         if self.controller.kind == "backstepping" and self.simulation.discretization != "continuous":
             raise ScenarioError("simulation.discretization",
                                 '"continuous" for controller.kind = "backstepping" (only the DSC '

@@ -35,7 +35,11 @@ from ..symbolic.symbols import t as t_sym
 from .errors import ScenarioError
 from .params import check_number
 
-__all__ = ["Segment", "Schedule"]
+__all__ = ["Segment", "Schedule", "MAX_SEGMENTS"]
+
+#: Most segments :meth:`Schedule.from_list` accepts (the paper's schedule has 7); every
+#: segment becomes a piece of the compiled reference, so the count bounds the build.
+MAX_SEGMENTS = 1000
 
 
 @dataclass(frozen=True)
@@ -112,6 +116,9 @@ class Schedule:
         """Build from a list of tables (the TOML ``[[reference.segments]]``)."""
         if not isinstance(data, Sequence) or isinstance(data, (str, bytes)):
             raise ScenarioError("reference.segments", "an array of tables", type(data).__name__)
+        if len(data) > MAX_SEGMENTS:
+            raise ScenarioError("reference.segments", f"at most {MAX_SEGMENTS} segments",
+                                detail=f"{len(data)} given")
         names = [f.name for f in fields(Segment)]
         segs = []
         for i, item in enumerate(data):

@@ -200,3 +200,99 @@ def test_save_round_trips_and_refuses_to_overwrite(tmp_path):
     assert Scenario.load(path) == Scenario.paper()
     with pytest.raises(IsADirectoryError):
         s.save(tmp_path, force=True)
+
+
+# --- reading input: every fault of a file is one ScenarioError naming the file ---------
+
+def _edited(tmp_path, old: str, new: str, name="s.toml"):
+    assert old in PAPER_TOML
+    f = tmp_path / name
+    f.write_text(PAPER_TOML.replace(old, new, 1), encoding="utf-8")
+    return f
+
+
+def _nested(kind: str, depth: int) -> str:
+    return ("[" * depth + "]" * depth) if kind == "array" else ("{a = " * depth + "1" + "}" * depth)
+
+
+@pytest.mark.parametrize("content, needle", [
+    (b"name = \"caf\xe9\"\n", "UTF-8"),
+    (b"\xff\xfe n\x00a\x00m\x00e\x00", "NUL byte"),
+    (PAPER_TOML.encode() + b"\x00", "NUL byte"),
+    (b"# " + b"x" * (2**20) + b"\n", "at most 1048576 bytes"),
+    (("x = " + _nested("array", 5000)).encode(), "nested"),
+    (("x = " + _nested("table", 5000)).encode(), "nested"),
+    (("x = " + _nested("array", 40)).encode(), "nested at most 16"),
+    (b"x = " + b"9" * 5000, "valid TOML"),
+    (b"name = [", "valid TOML"),
+])
+def test_bad_files_are_one_line_naming_the_file(tmp_path, content, needle):
+    f = tmp_path / "bad.toml"
+    f.write_bytes(content)
+    with pytest.raises(ScenarioError) as info:
+        Scenario.load(f)
+    msg = str(info.value)
+    assert msg.startswith(str(f)) and needle in msg and len(msg.splitlines()) == 1, msg
+
+
+def test_file_size_cap_is_read_with_a_limit(tmp_path, monkeypatch):
+    """Above the cap nothing past MAX_FILE_BYTES + 1 bytes is read (an endless stream)."""
+    import dsclab.design.scenario as mod
+    monkeypatch.setattr(mod, "MAX_FILE_BYTES", 100)
+    f = tmp_path / "big.toml"
+    f.write_bytes(b"# " + b"x" * 200)
+    with pytest.raises(ScenarioError, match="at most 100 bytes"):
+        mod.read_toml(f, what="a file")
+
+
+@pytest.mark.skipif(not __import__("os").path.exists("/dev/zero"), reason="no /dev/zero")
+def test_endless_device_is_refused_at_once():
+    with pytest.raises(ScenarioError, match="at most 1048576 bytes .*endless"):
+        Scenario.load("/dev/zero")
+
+
+def test_fifo_without_writer_does_not_hang(tmp_path):
+    os = pytest.importorskip("os")
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs here")
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(ScenarioError, match="missing"):   # empty: no name, no tables
+        Scenario.load(fifo)
+
+
+def test_directory_is_one_line(tmp_path):
+    with pytest.raises(ScenarioError, match="is a directory"):
+        Scenario.load(tmp_path)
+
+
+@pytest.mark.parametrize("old, new, field", [
+    ("k1 = 3.0", "k1 = " + "1" + "0" * 400, "gains.k1"),
+    ("seed = 0", "seed = 18446744073709551616", "disturbance.seed"),
+    ("seed = 0", "seed = -1", "disturbance.seed"),
+    ("seed = 0", "seed = 1.5", "disturbance.seed"),
+    ("[simulation]", "[controller]\nnu = 0.5\n[simulation]", "controller.nu"),
+    ("[simulation]", "[controller]\nnu = \"x\"\n[simulation]", "controller.nu"),
+    ("[simulation]", "[controller]\nahat_max = {a = 1}\n[simulation]", "controller.ahat_max"),
+    ("[simulation]", "[controller]\nkind = [1]\n[simulation]", "controller.kind"),
+    ("duration = 60.0\ndt = 0.001", "duration = 1e300\ndt = 1e-300", "simulation.dt"),
+    ("duration = 60.0", "duration = true", "simulation.duration"),
+])
+def test_bad_fields_are_one_line_naming_the_field(tmp_path, old, new, field):
+    with pytest.raises(ScenarioError) as info:
+        Scenario.load(_edited(tmp_path, old, new))
+    assert str(info.value).startswith(field + ":"), str(info.value)
+
+
+def test_disturbance_validates_on_replace():
+    with pytest.raises(ScenarioError, match="disturbance.seed"):
+        Scenario.paper().with_noise(True, seed=2**64)
+    assert Scenario.paper().with_noise(True, seed=np.int64(3)).disturbance.seed == 3
+
+
+def test_segment_count_is_capped():
+    from dsclab.design.schedule import MAX_SEGMENTS, Schedule
+    segs = [{"t_start": float(i), "t_end": float(i + 1)} for i in range(MAX_SEGMENTS + 1)]
+    with pytest.raises(ScenarioError, match="reference.segments: expected at most"):
+        Schedule.from_list(segs)
+    assert len(Schedule.from_list(segs[:MAX_SEGMENTS]).segments) == MAX_SEGMENTS

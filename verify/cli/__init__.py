@@ -30,10 +30,11 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 from importlib import metadata
 from typing import Sequence
 
-from ...design.errors import OutputError, ScenarioError
+from ...design.errors import DsclabWarning, OutputError, ScenarioError
 from ..sim.errors import DivergenceError, IntegratorError
 from .args import Parser
 
@@ -53,7 +54,7 @@ _EPILOG = """\
 examples:
   dsclab paper --out out/paper            reproduce Section IV (Fig. 2, Fig. 3) of the paper
   dsclab simulate --noise off --out out/run
-  dsclab simulate --scenario my_robot.toml --integrator cvodes --out out/mine
+  dsclab simulate --scenario examples/my_robot.toml --integrator cvodes --dt 0.0005 --out out/mine
   dsclab simulate --controller backstepping --out out/bs
   dsclab check                            machine-check every step of the derivation
   dsclab check --only eq36 remark4 --format json
@@ -96,8 +97,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warnings(default):
+    """``warnings.showwarning`` that prints dsclab's own warnings as one ``dsclab: warning:`` line."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, DsclabWarning):
+            text = " ".join(str(message).split())
+            print(f"dsclab: warning: {text}", file=file if file is not None else sys.stderr)
+        else:
+            default(message, category, filename, lineno, file, line)
+    return show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``dsclab`` console script; returns the exit status (:data:`EXIT_STATUSES`)."""
+    """Entry point of the ``dsclab`` console script; returns the exit status (:data:`EXIT_STATUSES`).
+
+    dsclab's own warnings (:class:`~dsclab.design.errors.DsclabWarning`) are printed
+    as one ``dsclab: warning: ...`` line each.
+    """
+    default = warnings.showwarning
+    warnings.showwarning = _one_line_warnings(default)
     try:
         return _main(argv)
     except BrokenPipeError:
@@ -108,6 +126,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except (OSError, ValueError):
             pass
         return 141
+    finally:
+        warnings.showwarning = default
 
 
 def _main(argv: Sequence[str] | None) -> int:
@@ -121,7 +141,11 @@ def _main(argv: Sequence[str] | None) -> int:
         return 2
     name = f"dsclab {args.command}"
     try:
-        return _command(args.command).run(args)
+        from ..sim.budget import limits
+        with limits(max_memory=getattr(args, "max_memory", None),
+                    max_runs=getattr(args, "max_runs", None),
+                    max_seconds=getattr(args, "max_time", None)):
+            return _command(args.command).run(args)
     except ScenarioError as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
         return 2

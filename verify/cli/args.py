@@ -19,8 +19,9 @@ import math
 import sys
 from typing import Callable
 
-__all__ = ["Parser", "HelpFormatter", "add_scenario_option", "add_run_options", "number", "positive_int", "nonneg_int", "positive_float",
-           "nonneg_float", "wants_progress"]
+__all__ = ["Parser", "HelpFormatter", "add_scenario_option", "add_run_options",
+           "add_budget_options", "number", "positive_int", "nonneg_int", "positive_float",
+           "nonneg_float", "size", "seconds", "wants_progress"]
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -56,12 +57,37 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def add_scenario_option(p: argparse.ArgumentParser) -> None:
-    """``--scenario paper|FILE.toml``, spelled the same by every command that loads one."""
+def add_scenario_option(p: argparse.ArgumentParser, *, budget: bool = True) -> None:
+    """``--scenario paper|FILE.toml``, spelled the same by every command that loads one,
+    and (``budget``) the work budgets of :func:`add_budget_options`."""
     from ...design.scenario import BUILTIN_SCENARIOS
     p.add_argument("--scenario", default="paper", metavar="paper|FILE.toml",
                    help="built-in scenario (%s) or a scenario TOML file"
                         % ", ".join(BUILTIN_SCENARIOS))
+    if budget:
+        add_budget_options(p)
+
+
+def add_budget_options(p: argparse.ArgumentParser) -> None:
+    """``--max-memory SIZE``, ``--max-runs N``, ``--max-time DURATION``: the budgets of
+    :mod:`dsclab.verify.sim.budget`, which ``dsclab`` sets around the whole command.
+
+    Examples
+    --------
+    >>> p = Parser(prog="x"); add_budget_options(p)
+    >>> a = p.parse_args(["--max-memory", "512M", "--max-runs", "10"])
+    >>> a.max_memory, a.max_runs, a.max_time
+    (536870912, 10, None)
+    """
+    from ..sim.budget import MAX_MEMORY, MAX_RUNS, MAX_SECONDS, format_bytes, format_seconds
+    p.add_argument("--max-memory", type=size("max-memory"), default=None, metavar="SIZE",
+                   help="refuse work whose arrays would exceed SIZE (2G, 512M, bytes) "
+                        f"(default: {format_bytes(MAX_MEMORY)})")
+    p.add_argument("--max-runs", type=positive_int("max-runs"), default=None, metavar="N",
+                   help=f"refuse a study of more than N runs (default: {MAX_RUNS})")
+    p.add_argument("--max-time", type=seconds("max-time"), default=None, metavar="DURATION",
+                   help="refuse work estimated to take longer (90s, 30m, 2h) "
+                        f"(default: {format_seconds(MAX_SECONDS).removeprefix('about ')})")
 
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
@@ -105,6 +131,46 @@ def nonneg_float(name: str = "number", *, unit: str = " (seconds)"):
     """A finite number ≥ 0."""
     return number(float, lambda v: math.isfinite(v) and v >= 0,
                   f"a non-negative number{unit}", name=name)
+
+
+def size(name: str = "size"):
+    """A byte count such as ``2G``, ``512M``, ``1.5GiB`` or ``1000000`` (powers of 1024).
+
+    Examples
+    --------
+    >>> size()("2G")
+    2147483648
+    >>> size()("2X")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: expected a size such as 2G, 512M or a number of bytes, got '2X'
+    """
+    def parse(text: str) -> int:
+        from ..sim.budget import parse_size
+        try:
+            return parse_size(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    parse.__name__ = name
+    return parse
+
+
+def seconds(name: str = "duration"):
+    """A duration such as ``90``, ``90s``, ``30m`` or ``2h``, in seconds.
+
+    Examples
+    --------
+    >>> seconds()("2h")
+    7200.0
+    """
+    def parse(text: str) -> float:
+        from ..sim.budget import parse_seconds
+        try:
+            return parse_seconds(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    parse.__name__ = name
+    return parse
 
 
 def wants_progress(args) -> bool:

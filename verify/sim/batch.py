@@ -37,6 +37,7 @@ from ...design.compile import compiled
 from ...design.functions import N_P, N_X
 from ...design.initial import initial_state
 from ...design.scenario import Scenario
+from .budget import STEP_FIELD, check_memory, check_study
 from .metrics import (
     N_ACC,
     MetricOptions,
@@ -153,6 +154,7 @@ class BatchRunner:
             raise ValueError("batched runs use the fixed-step RK4 rollout with the continuous "
                              "controller (simulation.integrator = 'rk4', discretization = "
                              "'continuous')")
+        check_study(scenario, 1, field=STEP_FIELD)   # one run's inputs, before any graph of them
         n = opts.n_steps
         K = chunk_size(n)
         chunk = compiled_chunk(scenario.reference, scenario.controller, K,
@@ -185,6 +187,10 @@ class BatchRunner:
         if not scenarios:
             return []
         workers = default_workers() if workers is None else max(1, int(workers))
+        check_memory(2.0 * len(scenarios) * 3 * 8 * (self.n_steps + 1), field=STEP_FIELD,
+                     what="the inputs of one batched call",
+                     detail=f"{len(scenarios)} runs x {self.n_steps + 1} samples x 3 rows x 8 B, "
+                            "twice (per run and stacked)")
         cols = [self.inputs(s, options) for s in scenarios]
         n = len(cols)
         stacked = [np.column_stack([c[i] for c in cols]) if i != 3 else

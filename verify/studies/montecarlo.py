@@ -53,8 +53,11 @@ import numpy as np
 from ...design.errors import ScenarioError
 from ...design.params import PhysicalParams
 from ...design.scenario import Scenario
+from ..sim.batch import default_workers
+from ..sim.budget import check_study, check_window
 from ..sim.metrics import UNITS, MetricOptions
 from .sensitivity import check_batchable, evaluate_in_batches
+from .sensitivity.common import BATCH
 
 __all__ = ["parse_spread", "perturbed_scenarios", "MonteCarlo", "montecarlo",
            "HISTOGRAM_METRICS"]
@@ -285,7 +288,9 @@ class MonteCarlo:
             ax.set_title(f"{m} ({UNITS.get(m, 'm')})", fontsize="medium")
             ax.legend(fontsize="x-small")
             ax.grid(True, lw=0.4, alpha=0.6)
-        fig.suptitle(f"Monte Carlo, {self.scenario.name}: {self.n} runs, physical parameters "
+        from ...design.usertext import mpl_literal  # user text is drawn literally
+        fig.suptitle(f"Monte Carlo, {mpl_literal(self.scenario.name)}: {self.n} runs, "
+                     "physical parameters "
                      f"± {100 * self.spread:g}% and disturbance seeds; {self.fraction_in_band:.0%} "
                      f"within the band, {self.diverged} diverged")
         return fig
@@ -365,10 +370,14 @@ def montecarlo(scenario: Scenario, *, n: int = 200, spread: float | str = 0.2, s
         raise ScenarioError("worst", "a non-negative integer", worst)
     base = MetricOptions(max_abs=scenario.simulation.max_abs) if options is None else options
     opts = MetricOptions(t0=base.t0, band=float(band), max_abs=base.max_abs)
-    if not opts.t0 < scenario.simulation.duration:
-        raise ScenarioError("t0", f"less than the duration {scenario.simulation.duration:g} s",
-                            opts.t0)
+    check_window(scenario.simulation.duration, opts.t0, scenario.simulation.dt, field="t0")
+    if not isinstance(n, bool) and isinstance(n, int):   # a bad n is refused just below
+        check_study(scenario, n + 1, field="--n", workers=workers or default_workers(),
+                    parallel=BATCH)
     spread = parse_spread(spread)
+    if out is not None:   # claimed before the runs: a bad out costs nothing
+        from ...design.outdir import prepare_output_dir
+        prepare_output_dir(out)
     variants, factors, seeds = perturbed_scenarios(scenario, n=n, spread=spread, seed=seed)
     rows = evaluate_in_batches([scenario] + variants, workers=workers, options=opts, progress=progress,
                      desc="montecarlo")

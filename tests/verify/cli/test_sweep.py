@@ -53,6 +53,15 @@ def run_cli(argv):
     (["--vary", "k1=1,2", "--vary", "k1=3,4"], "given twice"),
     (["--vary", "k1=1,2", "--scenario", "no-such-file.toml"], "no-such-file.toml"),
     ([], "--vary"),
+    (["--vary", "k1=1,2", "--scheduler", "garbage:::"], "--scheduler"),
+    (["--vary", "k1=1,2", "--scheduler", "tcp://"], "--scheduler"),
+    (["--vary", "k1=1,2", "--scheduler", "tcp://host:99999"], "--scheduler"),
+    (["--vary", "k1=1,2", "--scheduler", "http://host:8786"], "--scheduler"),
+    (["--vary", "k1=1,2", "--scheduler", "a b:1"], "--scheduler"),
+    (["--vary", "k1=1,2", "--scheduler", ""], "--scheduler"),
+    (["--vary", "k1=1,2", "--duration", "2", "--t0", "5"], "--t0"),
+    (["--vary", "k1=1,2", "--duration", "2", "--t0", "2"], "--t0"),
+    (["--vary", "k1=1,2", "--duration", "2", "--t0", "1.9999"], "--t0"),
 ])
 def test_bad_command_lines_exit_2_with_one_line(argv, needle, capsys, tmp_path):
     code = run_cli([*argv, "--out", str(tmp_path / "o"), "--progress", "off"])
@@ -236,3 +245,14 @@ def test_missing_dask_is_a_one_line_error(tmp_path, monkeypatch, capsys):
                     "--scheduler", "tcp://127.0.0.1:1", "--progress", "off"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "dask" in err
+
+
+def test_unreachable_scheduler_fails_fast_in_one_line(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("distributed", reason="dask.distributed is not installed (optional extra)")
+    from dsclab.verify.studies.sweep import execute
+    monkeypatch.setattr(execute, "SCHEDULER_TIMEOUT", 0.5)
+    code = run_cli(["--duration", "1", "--vary", "k1=1,2", "--out", str(tmp_path / "o"),
+                    "--scheduler", "tcp://127.0.0.1:1", "--progress", "off"])
+    err = capsys.readouterr().err.strip()
+    assert code == 1 and len(err.splitlines()) == 1, err
+    assert "--scheduler tcp://127.0.0.1:1: cannot connect" in err

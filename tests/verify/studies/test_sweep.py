@@ -262,3 +262,47 @@ def test_dask_cluster_gives_the_local_results(tmp_path):
             assert len(built) == 2 and all(n == 1 for n in built.values()), built
     assert r.n_evaluated == 16
     assert (tmp_path / "dask" / "results.csv").read_text() == local.results.read_text()
+
+
+# --------------------------------------------------------------------------------------
+# refused before any work: empty metric windows, malformed scheduler addresses, budgets
+# --------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("t0", [1.0, 1.5, 0.9995])
+def test_empty_metric_window_is_refused(tmp_path, t0):
+    from dsclab.verify.sim.metrics import MetricOptions
+    s = Scenario.load("paper-noise-free").with_simulation(duration=1.0)
+    with pytest.raises(ScenarioError, match="^--t0: expected less than the duration 1 s"):
+        run_sweep(s, SweepSpec.parse("k1=1,2"), out=tmp_path / "o", workers=1,
+                  metric_options=MetricOptions(t0=t0))
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("address", ["garbage:::", "tcp://", ":8786", "tcp://h:0",
+                                     "tcp://h:65536", "ftp://h:1", "h:port", "[::1", 42])
+def test_malformed_scheduler_is_refused_before_connecting(tmp_path, monkeypatch, address):
+    monkeypatch.setitem(sys.modules, "distributed", None)   # a connection attempt would fail
+    with pytest.raises(SweepError, match="^--scheduler: expected an address"):
+        run_sweep(Scenario.load("paper-noise-free").with_simulation(duration=1.0),
+                  SweepSpec.parse("k1=1,2"), out=tmp_path / "o", workers=1, scheduler=address)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("address", ["tcp://10.0.0.5:8786", "10.0.0.5:8786", "localhost",
+                                     "tls://sched.example.org:8786", "tcp://[::1]:8786"])
+def test_well_formed_scheduler_addresses_pass(address):
+    from dsclab.verify.studies.sweep.execute import check_scheduler_address
+    assert check_scheduler_address(address) == address
+
+
+def test_runs_over_budget_are_refused_before_listing(tmp_path, monkeypatch):
+    from dsclab.design.errors import BudgetError
+    from dsclab.verify.sim.budget import limits
+    from dsclab.verify.studies.sweep import execute
+
+    def refuse(*a, **k):
+        raise AssertionError("runs listed before the budget check")
+    monkeypatch.setattr(execute, "sweep_runs", refuse)
+    s = Scenario.load("paper").with_simulation(duration=1.0)
+    with limits(max_runs=5), pytest.raises(BudgetError, match="got 6 runs .3 points x 2 seeds"):
+        run_sweep(s, SweepSpec.parse("k1=1,2,3"), out=tmp_path / "o", workers=1, seeds=2)

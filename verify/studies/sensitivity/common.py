@@ -20,6 +20,7 @@ from ....design.errors import ScenarioError
 from ....design.params import Gains, PhysicalParams
 from ....design.scenario import Scenario
 from ...sim.batch import BatchRunner
+from ...sim.budget import check_window
 from ...sim.metrics import MetricOptions
 
 __all__ = ["BATCH", "check_batchable", "evaluate_in_batches"]
@@ -52,9 +53,7 @@ def check_batchable(scenario: Scenario) -> Scenario:
 
 def _metric_options(scenario: Scenario, options: MetricOptions | None) -> MetricOptions:
     opts = MetricOptions(max_abs=scenario.simulation.max_abs) if options is None else options
-    if not opts.t0 < scenario.simulation.duration:
-        raise ScenarioError("t0", f"less than the duration {scenario.simulation.duration:g} s "
-                                  "(the rms window [t0, T] must not be empty)", opts.t0)
+    check_window(scenario.simulation.duration, opts.t0, scenario.simulation.dt, field="t0")
     return opts
 
 

@@ -52,8 +52,10 @@ import numpy as np
 from ....design.errors import ScenarioError
 from ....design.params import Gains, PhysicalParams
 from ....design.scenario import Scenario, read_toml
+from ...sim.batch import default_workers
+from ...sim.budget import check_study
 from ...sim.metrics import METRICS, UNITS, MetricOptions
-from .common import _check_metrics, evaluate_in_batches
+from .common import BATCH, _check_metrics, _metric_options, check_batchable, evaluate_in_batches
 
 __all__ = ["Range", "Ranges", "DEFAULT_RANGES", "GLOBAL_METRICS", "METHODS", "DEFAULT_N",
            "GlobalSensitivity", "global_sensitivity"]
@@ -120,8 +122,12 @@ def _section(name: str) -> str | None:
 
 
 def _num(fieldname: str, v: Any, *, positive: bool = True) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (
-            positive and v <= 0):
+    try:
+        ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) and (
+            not positive or v > 0)
+    except OverflowError:   # an integer beyond the float range
+        ok = False
+    if not ok:
         raise ScenarioError(fieldname, "a positive number" if positive else "a number", v)
     return float(v)
 
@@ -350,7 +356,9 @@ class GlobalSensitivity:
             ax.legend(fontsize="x-small", loc="lower right")
         for ax in axes[m:]:
             ax.set_visible(False)
-        fig.suptitle(f"{self.method} global sensitivity, scenario {self.scenario!r} "
+        from ....design.usertext import mpl_literal  # user text is drawn literally
+        fig.suptitle(f"{self.method} global sensitivity, scenario "
+                     f"{mpl_literal(repr(self.scenario))} "
                      f"({self.n_runs} runs; bars: {100 * self.conf_level:g}% bootstrap intervals)")
         return fig
 
@@ -369,8 +377,8 @@ class GlobalSensitivity:
 
     def save(self, out: str | Path) -> dict[str, Path]:
         """Write ``sensitivity_<method>.txt``, ``.json``, ``.png`` to ``out``."""
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
+        from ....design.outdir import prepare_output_dir
+        out = prepare_output_dir(out)   # OutputError (one line) when out cannot be used
         stem = f"sensitivity_{self.method}"
         files = {f"{stem}.txt": out / f"{stem}.txt", f"{stem}.json": out / f"{stem}.json",
                  f"{stem}.png": out / f"{stem}.png"}
@@ -441,7 +449,11 @@ def global_sensitivity(scenario: Scenario, ranges: Ranges | str | Path | None = 
     if not isinstance(ranges, Ranges):
         ranges = Ranges.load(ranges)
     resolved = ranges.resolve(scenario)
-    opts = MetricOptions(max_abs=scenario.simulation.max_abs) if options is None else options
+    opts = _metric_options(scenario, options)
+    check_batchable(scenario)
+    runs = n * (len(resolved) + (1 if method == "morris" else 2))   # Morris: D + 1, Saltelli: D + 2
+    check_study(scenario, runs, field="--n", workers=workers or default_workers(), parallel=BATCH,
+                detail=f"n = {n} x {runs // n} runs for {len(resolved)} parameters")
     problem = {"num_vars": len(resolved), "names": [r.name for r in resolved],
                "bounds": [r.bounds for r in resolved]}
     try:

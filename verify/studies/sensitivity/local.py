@@ -46,6 +46,7 @@ from ....design.functions import N_P, N_X
 from ....design.params import Gains, PhysicalParams
 from ....design.scenario import Scenario
 from ...sim.batch import BatchRunner, compiled_chunk, default_workers
+from ...sim.budget import check_gradient
 from ...sim.errors import DivergenceError
 from ...sim.metrics import _A, N_ACC, SMOOTH_METRICS, UNITS, MetricOptions
 from .common import _check_metrics, _metric_options, check_batchable
@@ -263,8 +264,9 @@ class LocalSensitivity:
             ax.grid(True, axis="x", lw=0.4, alpha=0.6)
         for ax in axes[m:]:
             ax.set_visible(False)
+        from ....design.usertext import mpl_literal  # user text is drawn literally
         fig.suptitle(f"local sensitivity (reverse-mode AD through the run), scenario "
-                     f"{self.scenario!r}: a 1 % larger p changes J by ≈ bar %")
+                     f"{mpl_literal(repr(self.scenario))}: a 1 % larger p changes J by ≈ bar %")
         return fig
 
     def tornado(self, path: str | Path) -> Path:
@@ -286,8 +288,8 @@ class LocalSensitivity:
 
     def save(self, out: str | Path) -> dict[str, Path]:
         """Write ``sensitivity_local.txt``, ``.json`` and ``tornado.png`` to ``out``."""
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
+        from ....design.outdir import prepare_output_dir
+        out = prepare_output_dir(out)   # OutputError (one line) when out cannot be used
         files = {"sensitivity_local.txt": out / "sensitivity_local.txt",
                  "sensitivity_local.json": out / "sensitivity_local.json"}
         files["sensitivity_local.txt"].write_text(self.report() + "\n", encoding="utf-8")
@@ -343,6 +345,7 @@ def local_sensitivity(scenario: Scenario, *, metrics: Sequence[str] = SMOOTH_MET
     metrics = _check_metrics(metrics, SMOOTH_METRICS, "smooth metrics")
     check_batchable(scenario)
     opts = _metric_options(scenario, options)
+    check_gradient(scenario, blocks=math.ceil(len(metrics) / _block(len(metrics))))
     runner = BatchRunner.for_scenario(scenario)
     fn, fargs = _prepared(scenario, metrics, opts, workers)   # built (compiled) once, cached
     t0 = time.perf_counter()

@@ -26,6 +26,7 @@ import itertools
 import json
 import math
 import os
+import re
 import sys
 import time
 from contextlib import contextmanager
@@ -35,6 +36,7 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from ....design.scenario import Scenario
+from ...sim.budget import check_study, check_window
 from ...sim.metrics import METRICS, MetricOptions
 from .plots import plot_sweep
 from .spec import (
@@ -62,7 +64,14 @@ from .store import (
     read_results,
 )
 
-__all__ = ["default_metric_options", "evaluate_block", "run_sweep"]
+__all__ = ["default_metric_options", "evaluate_block", "run_sweep", "check_scheduler_address",
+           "SCHEDULER_TIMEOUT"]
+
+#: Seconds to wait for a Dask scheduler to answer before :class:`SchedulerError`.
+SCHEDULER_TIMEOUT = 10.0
+_ADDRESS = re.compile(r"^(?:(?P<scheme>tcp|tls|ucx|ws|wss)://)?"
+                      r"(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?)"
+                      r"(?::(?P<port>[0-9]{1,5}))?$")
 
 _TARGET_BLOCK_SECONDS = 0.5     # aimed wall time of one compiled call
 _SECONDS_PER_STEP = 1.0e-6      # measured cost of one RK4 step with the metrics (order of)
@@ -83,6 +92,34 @@ def default_metric_options(scenario: Scenario, *, t0: float | None = None) -> Me
     if t0 is None:
         t0 = MetricOptions().t0 if duration > MetricOptions().t0 else duration / 2
     return MetricOptions(t0=float(t0), max_abs=scenario.simulation.max_abs)
+
+
+def check_scheduler_address(address: str) -> str:
+    """Refuse, before any connection, a Dask scheduler address not of the form
+    ``[tcp|tls|ucx|ws|wss://]HOST[:PORT]`` (HOST a name, an IPv4 or a bracketed IPv6
+    address; PORT 1-65535).
+
+    Raises
+    ------
+    SweepError
+        One line naming ``--scheduler``.
+
+    Examples
+    --------
+    >>> check_scheduler_address("tcp://10.0.0.5:8786")
+    'tcp://10.0.0.5:8786'
+    >>> check_scheduler_address("garbage:::")
+    Traceback (most recent call last):
+    ...
+    dsclab.verify.studies.sweep.spec.SweepError: --scheduler: expected an address [tcp://]HOST[:PORT] (e.g. tcp://10.0.0.5:8786), got 'garbage:::'
+    """
+    text = address if isinstance(address, str) else ""
+    m = _ADDRESS.match(text.strip())
+    port = m.group("port") if m else None
+    if m is None or (port is not None and not 1 <= int(port) <= 65535):
+        raise SweepError("--scheduler", "an address [tcp://]HOST[:PORT] (e.g. "
+                                        "tcp://10.0.0.5:8786)", address)
+    return text.strip()
 
 
 def _check_batchable(scenario: Scenario) -> None:
@@ -334,7 +371,8 @@ def _dask_client(scheduler) -> Iterator[Any]:
         raise DaskMissingError("--scheduler needs dask.distributed, which is not installed "
                                "(pip install 'dask[distributed]')") from None
     try:
-        client = Client(str(scheduler), timeout="20s", set_as_default=False)
+        client = Client(check_scheduler_address(scheduler), timeout=f"{SCHEDULER_TIMEOUT:g}s",
+                        set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise SchedulerError(f"--scheduler {scheduler}: cannot connect ({first})") from None
@@ -431,7 +469,13 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, *, out: str | Path, workers: 
         Invalid options, an output directory holding results (without ``resume``
         or ``force``), or a resume of a different sweep.
     DaskMissingError, SchedulerError
-        ``scheduler`` given without dask.distributed, or unreachable.
+        ``scheduler`` given without dask.distributed, or unreachable within
+        :data:`SCHEDULER_TIMEOUT` seconds (a malformed address is a
+        :class:`SweepError`, refused before connecting).
+    BudgetError
+        More runs than ``--max-runs``, inputs above ``--max-memory``, or an
+        estimated time above ``--max-time`` (:mod:`dsclab.verify.sim.budget`),
+        before any run is listed.
     """
     t_start = time.perf_counter()
     if not isinstance(spec, SweepSpec):
@@ -447,9 +491,15 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, *, out: str | Path, workers: 
         raise SweepError("--block", "a positive integer", block)
     if resume and force:
         raise SweepError("--resume", "either --resume or --force, not both")
-    seed_list, note = seed_values(scenario, seeds)
-    notes = (note,) if note else ()
+    if scheduler is not None and not hasattr(scheduler, "submit"):
+        check_scheduler_address(scheduler)
     options = metric_options or default_metric_options(scenario)
+    check_window(scenario.simulation.duration, options.t0, scenario.simulation.dt, field="--t0")
+    seed_list, note = seed_values(scenario, seeds)     # refuses a count above the budget
+    notes = (note,) if note else ()
+    check_study(scenario, spec.n_points * len(seed_list), field="--vary, --seeds",
+                workers=workers if scheduler is None else 1, parallel=(block or 64) + 16,
+                detail=f"{spec.n_points} points x {len(seed_list)} seeds")
     runs = sweep_runs(scenario, spec, seeds=seeds)
     columns = _columns(spec)
     definition = _definition(scenario, spec, seed_list, options, columns, len(runs))

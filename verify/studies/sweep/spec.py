@@ -31,7 +31,8 @@ import numpy as np
 
 from ....design.errors import ScenarioError
 from ....design.params import Gains, PhysicalParams
-from ....design.scenario import Scenario
+from ....design.scenario import MAX_SEED, Scenario
+from ...sim.budget import check_runs
 
 __all__ = ["SweepError", "DaskMissingError", "SchedulerError", "PARAMETERS", "KEY_METRICS",
            "MODES", "Axis", "SweepSpec", "SweepRun", "parse_axis", "sweep_runs", "seed_values"]
@@ -384,6 +385,11 @@ def seed_values(scenario: Scenario, seeds: int = 1) -> tuple[tuple[int, ...], st
         raise SweepError("--seeds", "a positive integer", seeds)
     dist = scenario.disturbance
     s0 = int(dist.seed)
+    if dist.kind != "none" and dist.variance != 0.0:
+        check_runs(seeds, field="--seeds")
+        if s0 + int(seeds) - 1 > MAX_SEED:
+            raise SweepError("--seeds", f"seeds up to 2**63 - 1 (the scenario's seed is {s0})",
+                             int(seeds))
     if dist.kind == "none" or dist.variance == 0.0:
         note = (None if seeds == 1 else
                 f"--seeds {seeds} ignored: the scenario has no disturbance, so each point "
