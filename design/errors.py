@@ -11,6 +11,10 @@ from __future__ import annotations
 __all__ = ["ScenarioError", "BudgetError", "OutputError", "DsclabWarning", "CompilerWarning"]
 
 
+#: Longest shown ``got`` value of a :class:`ScenarioError` (characters of its repr).
+_MAX_GOT = 120
+
+
 class ScenarioError(ValueError):
     """A scenario, parameter or gain value is invalid.
 
@@ -21,6 +25,8 @@ class ScenarioError(ValueError):
     --------
     >>> str(ScenarioError('gains.k1', 'a positive number', -1))
     'gains.k1: expected a positive number, got -1'
+    >>> len(str(ScenarioError('name', 'a string', 'x' * 10**6))) < 200
+    True
     """
 
     def __init__(self, field: str, expected: str, got: object = None, *, detail: str | None = None):
@@ -28,7 +34,10 @@ class ScenarioError(ValueError):
         self.expected = expected
         msg = f"{field}: expected {expected}"
         if got is not None:
-            msg += f", got {got!r}"
+            shown = repr(got)
+            if len(shown) > _MAX_GOT:   # one line stays readable whatever the input
+                shown = f"{shown[:_MAX_GOT - 1]}… ({len(shown)} characters)"
+            msg += f", got {shown}"
         if detail:
             msg += f" ({detail})"
         super().__init__(msg)

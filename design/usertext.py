@@ -172,15 +172,17 @@ def html_text(text: str) -> str:
     return html.escape(text, quote=True)
 
 
-def mpl_literal(text: str) -> str:
+def mpl_literal(text: str, *, max_len: int = 120) -> str:
     """``text`` for a matplotlib title, label or legend entry, drawn as written.
 
     Matplotlib parses a string with an even number of unescaped ``$`` as
     mathtext; with every ``$`` written ``\\$`` none is unescaped, and outside
     math matplotlib draws ``\\$`` as ``$`` and every other backslash as
     itself.  Invisible characters (newlines stay: they break the line) are
-    shown as ``<U+XXXX>``.  Meant for the default renderer (``text.usetex``
-    off, as dsclab draws).
+    shown as ``<U+XXXX>``.  Text longer than ``max_len`` characters is cut and
+    ends in ``…`` (a figure title has no room for more, and laying out a
+    100 000-character title takes minutes).  Meant for the default renderer
+    (``text.usetex`` off, as dsclab draws).
 
     Examples
     --------
@@ -188,7 +190,11 @@ def mpl_literal(text: str) -> str:
     '\\\\$\\\\frac{a}{\\\\$ \\\\x'
     >>> mpl_literal("bidi\\u202e")
     'bidi<U+202E>'
+    >>> mpl_literal("n" * 500, max_len=8)
+    'nnnnnnn…'
     """
+    if len(text) > max_len:
+        text = text[:max(max_len - 1, 0)] + "…"
     out = []
     for ch in text:
         shown = ch if ch == "\n" else _visible(ch, ascii_only=False)

@@ -72,10 +72,14 @@ def _step_simulate(ctx: PaperContext) -> None:
                                   backstepping=ctx.runs["backstepping"].trace))
     for key, run in ctx.runs.items():
         s = run.summary
+        if s["S11"]["rms"] is None:   # the run ends before t_settle: no tracking window
+            errors = (f"no rms after {s['t_settle']:g} s (the run ends at "
+                      f"{run.trace.t[-1]:g} s)")
+        else:
+            errors = (f"S11 rms {s['S11']['rms']:.4f} m, S12 rms {s['S12']['rms']:.4f} m, "
+                      f"Sbar13 rms {s['Sbar13']['rms']:.4f} rad after {s['t_settle']:g} s")
         ctx.lines.append(
-            f"{key:10s}: S11 rms {s['S11']['rms']:.4f} m, S12 rms {s['S12']['rms']:.4f} m, "
-            f"Sbar13 rms {s['Sbar13']['rms']:.4f} rad after {s['t_settle']:g} s; "
-            f"max |u| {s['max_abs_u']:.2f} V; final ahat "
+            f"{key:10s}: {errors}; max |u| {s['max_abs_u']:.2f} V; final ahat "
             + ", ".join(f"{a:.4g}" for a in s["final_ahat"])
             + f"  ({s['run_seconds']:.3f} s)")
 
@@ -166,9 +170,15 @@ def paper_sweep_step(ctx: PaperContext, *, points: int = 5, factor: float = 2.0)
     ctx.lines += result.summary_lines()
 
 
+def _metric_options(ctx: PaperContext):
+    """The studies' metric window, as the sweep's: after 20 s, or the second half of a shorter run."""
+    from .studies.sweep import default_metric_options
+    return default_metric_options(ctx.scenario)
+
+
 def _step_sensitivity(ctx: PaperContext) -> None:
     from .studies.sensitivity import local_sensitivity
-    local = local_sensitivity(ctx.scenario)
+    local = local_sensitivity(ctx.scenario, options=_metric_options(ctx))
     ctx.files.update(local.save(ctx.out))
     ctx.lines.append("")
     ctx.lines += local.report().splitlines()
@@ -181,7 +191,8 @@ def paper_remark5_step(ctx: PaperContext) -> None:
     the report to ``ctx.lines``.
     """
     from .studies.remark5 import remark5_study
-    study = remark5_study(ctx.scenario, out=ctx.out, progress=ctx.progress)
+    study = remark5_study(ctx.scenario, out=ctx.out, progress=ctx.progress,
+                          options=_metric_options(ctx))
     ctx.files.update(study.files)
     ctx.lines.append("")
     ctx.lines += [ln for ln in study.report().splitlines() if not ln.startswith("  wrote ")]

@@ -5,7 +5,8 @@ The contract of issue 12 (item 8): every input ends in exactly one of
 * exit 0 with finite outputs (every ``.npz`` array, ``.json`` number and ``.csv``
   field written under the case's directory, and the numbers printed on stdout);
 * exit 1 with a divergence or integrator message, and for ``simulate`` a partial
-  trace (``trace_partial.npz``) and a ``summary.json`` that records it;
+  trace (``trace_partial.npz``) and a ``summary.json`` that records it (a run bad
+  at its very first sample has no finite part: its summary records t = 0);
 * exit 2 with exactly one non-empty line on stderr;
 
 never a traceback, never an internal error (exit 3), never a hang.  A case runs
@@ -263,7 +264,7 @@ def _classify(case, argv, workdir, status, stdout, stderr, timed_out, escaped, e
             if not _EXIT1_MESSAGE.search(stderr):
                 return "exit1-message", "no divergence or integrator message on stderr"
             partial = list(workdir.rglob("trace_partial.npz"))
-            if not partial:
+            if not partial and not _fails_at_start(workdir):
                 return "exit1-no-partial", "no trace_partial.npz written"
             bad = [b for p in partial for b in _nonfinite_npz(p)]
             if bad:
@@ -275,6 +276,16 @@ def _classify(case, argv, workdir, status, stdout, stderr, timed_out, escaped, e
     if status in (130, 141):
         return f"exit{status}", ""
     return "bad-status", f"exit status {status!r} is not one of EXIT_STATUSES"
+
+
+def _fails_at_start(workdir: Path) -> bool:
+    """A run whose first sample is already bad has no finite part: its summary says t = 0."""
+    for summary in workdir.rglob("summary.json"):
+        data = json.loads(summary.read_text())
+        event = data.get("diverged") or data.get("integrator_failed") or {}
+        if event.get("time") == 0.0:
+            return True
+    return False
 
 
 def _nonfinite_npz(path: Path) -> list[str]:

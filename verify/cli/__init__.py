@@ -137,7 +137,8 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"dsclab {metadata.version('dsclab')}")
         return 0
     if args.command is None:
-        parser.print_help()
+        print("dsclab: error: a command is required (one of: " + ", ".join(COMMANDS)
+              + "; dsclab --help describes them)", file=sys.stderr)
         return 2
     name = f"dsclab {args.command}"
     try:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from typing import Callable
 
@@ -55,6 +56,21 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str):  # noqa: D401 (argparse API)
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+    def _print_message(self, message, file=None):
+        # argparse swallows OSError here; a closed pipe must reach main() (exit 141)
+        if message:
+            (file if file is not None else sys.stderr).write(message)
+
+    def parse_args(self, args=None, namespace=None):
+        """As argparse, then refuse a NUL byte in any option value (no path or name holds one)."""
+        parsed = super().parse_args(args, namespace)
+        for key, value in vars(parsed).items():
+            values = value if isinstance(value, (list, tuple)) else [value]
+            if any(isinstance(v, (str, os.PathLike)) and "\0" in os.fspath(v) for v in values):
+                self.error(f"argument --{key.replace('_', '-')}: expected a value without NUL "
+                           "bytes")
+        return parsed
 
 
 def add_scenario_option(p: argparse.ArgumentParser, *, budget: bool = True) -> None:

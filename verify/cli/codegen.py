@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ...design.outdir import prepare_output_dir
 from ...design.scenario import Scenario
+from ...design.usertext import one_line
 
 __all__ = ["add_parser", "run"]
 
@@ -77,7 +78,7 @@ def run(args) -> int:
     o = gen.options
     print(f"dsclab codegen: {len(paths)} files in {args.out} (gains {o['gains']}, {o['real']}, "
           f"{o['int']}, {o['discretization']} controller step, h = "
-          f"{scenario.simulation.dt:g} s, scenario {scenario.name})")
+          f"{scenario.simulation.dt:g} s, scenario {one_line(scenario.name)})")
     lines = gen.lines()
     for name, text in gen.files.items():
         n = f"{lines[name]:5d} lines" if name in lines else " " * 11

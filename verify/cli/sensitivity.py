@@ -6,7 +6,9 @@ import argparse
 from pathlib import Path
 
 from ...design.errors import ScenarioError
+from ...design.outdir import prepare_output_dir
 from ...design.scenario import Scenario
+from ..sim.budget import check_window
 from ..sim.metrics import MetricOptions
 from ..studies.sensitivity import (
     DEFAULT_N,
@@ -83,10 +85,9 @@ def run(args) -> int:
     """
     scenario = Scenario.load(args.scenario)
     progress = wants_progress(args)
-    t0 = getattr(args, "t0", MetricOptions().t0)
-    if not t0 < scenario.simulation.duration:
-        raise ScenarioError("--t0", f"less than the scenario's duration "
-                                    f"{scenario.simulation.duration:g} s", t0)
+    t0 = check_window(scenario.simulation.duration, getattr(args, "t0", MetricOptions().t0),
+                      scenario.simulation.dt, field="--t0")
+    prepare_output_dir(args.out)   # claimed before the study runs
     opts = MetricOptions(t0=t0, max_abs=scenario.simulation.max_abs)
     if args.method == "local":
         if args.n is not None:

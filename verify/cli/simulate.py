@@ -67,7 +67,10 @@ def load_scenario(args) -> Scenario:
     if getattr(args, "noise", None) is not None:
         scenario = scenario.with_noise(args.noise == "on")
     if getattr(args, "seed", None) is not None:
-        scenario = scenario.with_noise(scenario.disturbance.kind != "none", seed=args.seed)
+        try:
+            scenario = scenario.with_noise(scenario.disturbance.kind != "none", seed=args.seed)
+        except ScenarioError as exc:   # e.g. a seed beyond the generator's range
+            raise ScenarioError("--seed", exc.expected, args.seed) from None
     ctrl = {k: v for k, v in (("kind", getattr(args, "controller", None)),
                               ("adaptation", getattr(args, "adaptation", None))) if v is not None}
     if ctrl:

@@ -60,8 +60,10 @@ MAX_RUNS = 100_000
 #: Default estimated wall time of one piece of work (s): one hour.
 MAX_SECONDS = 3600.0
 #: Measured order of the cost of one integration step (s): ``simulate`` with compiled RK4
-#: (~6 µs), with cvodes (~300 µs), and one step of the batched runner of sweeps and studies.
-SECONDS_PER_STEP = {"rk4": 6e-6, "cvodes": 3e-4, "batch": 1e-6}
+#: (~6 µs), with cvodes (~1 ms per output step with the held disturbance on, which
+#: restarts it at every hold: ~0.8 ms measured on 2 cores), and one step of the batched
+#: runner of sweeps and studies.
+SECONDS_PER_STEP = {"rk4": 6e-6, "cvodes": 1e-3, "batch": 1e-6}
 #: Rows of numbers a trace holds per sample: 18 closed-loop states, 17 outputs, the time
 #: and the two disturbance torques (:func:`dsclab.verify.sim.simulation.simulate`).
 TRACE_ROWS = 18 + 17 + 3

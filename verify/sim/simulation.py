@@ -16,7 +16,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from ...design.functions import N_X, X_LAYOUT, Y_LAYOUT, closed_loop_function
+from ...design.functions import N_X, X_LAYOUT, Y_LAYOUT
 from ...design.initial import initial_state
 from ...design.scenario import Scenario
 from .cvodes import HINT as CVODES_HINT
@@ -73,11 +73,11 @@ def _first_bad(X: np.ndarray, Y: np.ndarray, bound: float):
     if cols.size == 0:
         return None
     j = int(cols[0])
-    if bad_x[:, j].any():
-        i = int(np.flatnonzero(bad_x[:, j])[0])
-        return j, X_NAMES[i], float(X[i, j])
-    i = int(np.flatnonzero(bad_y[:, j])[0])
-    return j, Y_NAMES[i], float(Y[i, j])
+    if bad_y[:, j].any():  # column j of Y is a sample before column j of X (see simulate)
+        i = int(np.flatnonzero(bad_y[:, j])[0])
+        return j, Y_NAMES[i], float(Y[i, j])
+    i = int(np.flatnonzero(bad_x[:, j])[0])
+    return j, X_NAMES[i], float(X[i, j])
 
 
 def _to_trace(t, X, Y, tau_d, meta) -> Trace:
