@@ -105,3 +105,18 @@ def test_dsclab_warnings_print_as_one_line(capsys, monkeypatch):
     assert main(["check"]) == 0
     assert capsys.readouterr().err == "dsclab: warning: first line second line\n"
     assert warnings.showwarning.__name__ != "show"   # restored after main
+
+
+def test_exit_statuses_are_documented_in_the_readme_and_the_help():
+    """Every status of EXIT_STATUSES is in README's table and in ``dsclab --help``."""
+    import re
+    from pathlib import Path
+
+    from dsclab.verify.cli import EXIT_STATUSES
+    readme = (Path(__file__).parents[3] / "README.md").read_text(encoding="utf-8")
+    table = readme[readme.index("| exit | meaning |"):].split("\n\n")[0]
+    documented = {int(n) for row in table.splitlines()[2:]
+                  for n in re.findall(r"\d+", row.split("|")[1])}
+    assert documented == set(EXIT_STATUSES)
+    epilog = build_parser().epilog
+    assert all(f"{n} " in epilog for n in EXIT_STATUSES)
