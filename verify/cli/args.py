@@ -161,14 +161,8 @@ def size(name: str = "size"):
     ...
     argparse.ArgumentTypeError: expected a size such as 2G, 512M or a number of bytes, got '2X'
     """
-    def parse(text: str) -> int:
-        from ..sim.budget import parse_size
-        try:
-            return parse_size(text)
-        except ValueError as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
-    parse.__name__ = name
-    return parse
+    from ..sim.budget import parse_size
+    return _argument_type(parse_size, name)
 
 
 def seconds(name: str = "duration"):
@@ -179,10 +173,15 @@ def seconds(name: str = "duration"):
     >>> seconds()("2h")
     7200.0
     """
-    def parse(text: str) -> float:
-        from ..sim.budget import parse_seconds
+    from ..sim.budget import parse_seconds
+    return _argument_type(parse_seconds, name)
+
+
+def _argument_type(parser: Callable[[str], float], name: str):
+    """``parser`` as an argparse type: its one-line ``ValueError`` becomes argparse's error."""
+    def parse(text: str):
         try:
-            return parse_seconds(text)
+            return parser(text)
         except ValueError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
     parse.__name__ = name

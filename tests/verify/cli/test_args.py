@@ -75,7 +75,7 @@ def test_max_memory_raises_the_budget(capsys, tmp_path, small_default):
 def test_max_time_refuses_long_cvodes_runs(capsys, tmp_path, no_arange):
     argv = ["simulate", "--integrator", "cvodes", "--duration", "6000", "--max-memory", "4G",
             "--max-time", "10m", "--out", str(tmp_path / "o")]
-    _one_line(capsys, argv, ["--max-time raises the budget", "about 30 min"])
+    _one_line(capsys, argv, ["--max-time raises the budget", "about 1.67 h"])
 
 
 def test_grid_sweep_refused_before_listing_runs(capsys, tmp_path, monkeypatch):

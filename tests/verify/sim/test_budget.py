@@ -111,12 +111,14 @@ def test_trace_estimate_counts_steps_rows_and_bytes():
 
 
 def test_time_budget_refuses_a_run_of_hours():
-    s = Scenario.load("paper").with_simulation(integrator="cvodes", duration=6000.0)
+    s = Scenario.load("paper").with_simulation(integrator="cvodes", duration=3000.0)
     with limits(max_memory=2**40):
-        assert check_trace(s) == 6_000_000    # about 30 min of cvodes: within the hour
+        assert check_trace(s) == 3_000_000    # about 50 min of cvodes: within the hour
     with limits(max_memory=2**40, max_seconds=60):
-        with pytest.raises(BudgetError, match=r"got about 30 min .*; --max-time raises"):
+        with pytest.raises(BudgetError, match=r"got about 50 min .*; --max-time raises"):
             check_trace(s)
+    with limits(max_memory=2**40), pytest.raises(BudgetError, match=r"got about 1.67 h"):
+        check_trace(s.with_simulation(duration=6000.0))   # hours: refused by default
 
 
 def test_runs_and_study_budgets(no_allocation):
