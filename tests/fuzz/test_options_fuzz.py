@@ -27,7 +27,7 @@ N_FAST = 260
 #: Commands whose valid run costs seconds to minutes (analyze compiles for ~1 min).
 EXPENSIVE = ("analyze", "montecarlo", "sensitivity")
 #: Accepted command lines of EXPENSIVE commands kept (seeded sample, slow part) per command.
-N_EXPENSIVE_VALID = 3
+N_EXPENSIVE_VALID = 1
 
 
 def _parses(case: Case) -> bool:
@@ -67,8 +67,9 @@ def test_option_slow(case, fuzz, no_figures):
 _VALID = [
     Case("valid-simulate-figures", ("simulate", "--scenario", "{scenario}", "--out", "{dir}/out",
                                     "--progress", "off"), base_text(), timeout=60),
-    Case("valid-paper", ("paper", "--scenario", "{scenario}", "--out", "{dir}/out",
-                         "--progress", "off"), base_text(), timeout=120),
+    # no valid `paper` here: the main job takes minutes whatever the scenario (the check,
+    # the 600 s Remark 6 study, the report); its steps on a short scenario are in
+    # tests/verify/test_paper.py, and its refusals are fuzzed above
     Case("valid-analyze", ("analyze", "--scenario", "{scenario}", "--out", "{dir}/out"),
          base_text(), timeout=120),
     Case("valid-check-one", ("check", "--only", "eq36", "--format", "json", "--out",

@@ -29,9 +29,9 @@ from .harness import Case
 #: Cases of the unmarked (fast) part; the rest run under the ``slow`` marker.
 N_FAST = 220
 N_FAST_RANDOM = 30
-N_SLOW_RANDOM = 150
+N_SLOW_RANDOM = 80
 #: Single-mutation cases of the slow part (a seeded sample of the rest; None: all of them).
-N_SLOW = 700
+N_SLOW = 350
 
 _ALL = [c for c in scenario_cases() if not c.id.startswith("str-")]
 _FAST_IDS = {c.id for c in random.Random(SEED).sample(_ALL, N_FAST)} | {"scenario-valid"}

@@ -5,7 +5,15 @@ from types import SimpleNamespace
 
 from dsclab.design.params import Gains
 from dsclab.design.scenario import Scenario
-from dsclab.verify.paper import paper_remark5_step, paper_report_step, paper_sweep_step
+from dsclab.verify.paper import (
+    PaperContext,
+    _step_compare,
+    _step_sensitivity,
+    _step_simulate,
+    paper_remark5_step,
+    paper_report_step,
+    paper_sweep_step,
+)
 from dsclab.verify.report import build as reporting
 from dsclab.verify.studies.remark5 import FILES
 from dsclab.verify.studies.sweep import read_results
@@ -48,3 +56,15 @@ def test_the_paper_step_builds_the_report_into_the_main_jobs_directory(tmp_path,
     assert calls[0][1] == tmp_path and calls[0][0].name == "paper"
     assert set(ctx.files) == {"derivation.ipynb", "derivation.html"}
     assert "derivation.html" in ctx.lines[-1]
+
+
+def test_the_main_job_runs_a_scenario_shorter_than_the_settling_time(tmp_path):
+    """0.05 s < 20 s: the summary says there is no rms window, the studies take the
+    sweep's window (the second half of the run) instead of failing."""
+    s = Scenario.load("paper").with_simulation(duration=0.05)
+    ctx = PaperContext(scenario=s, out=tmp_path, progress=False)
+    for step in (_step_simulate, _step_compare, _step_sensitivity):
+        step(ctx)
+    assert ctx.lines[0].startswith("noise     : no rms after 20 s (the run ends at 0.05 s)")
+    assert (tmp_path / "comparison.txt").exists() and (tmp_path / "tornado.png").exists()
+    assert any("sensitivit" in ln.lower() for ln in ctx.lines[4:])
