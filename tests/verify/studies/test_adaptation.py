@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -116,9 +117,10 @@ def test_jump_seam_diverges():
     st = adaptation_study(Scenario.load("paper"), duration=70.0, window=5.0, slope_window=5.0,
                           schemes=("sigma",), seam="jump")
     r = st.results["sigma"]
-    assert r.diverged and "diverged at t = 60.0" in r.divergence
+    # the first bad sample is u at the step itself (t = 60 s; the state follows one step later)
+    assert r.diverged and re.search(r"diverged at t = 60(\.00\d*)? s: u", r.divergence)
     assert r.first["S11"]["rms"] is not None and r.last["S11"]["rms"] is None
-    assert "diverged at t = 60.0" in st.report()
+    assert re.search(r"diverged at t = 60(\.00\d*)? s", st.report())
 
 
 @pytest.mark.parametrize(("kwargs", "field"), [
