@@ -135,3 +135,16 @@ def test_first_bad_names_the_signal_and_column():
     assert "is not finite" in msg and "x3[0] (ia1)" in msg
     X[5, 2] = 0.0
     assert sim._first_bad(X, Y, 1e6)[:2] == (3, "u[0] (u1)")
+
+
+def test_the_first_bad_sample_is_an_output_before_the_next_state():
+    """Column j of Y is sample start+j, of X sample start+j+1: a bad u at the same column
+    is the earlier sample, so it is named and the partial trace stops before it."""
+    import numpy as np
+
+    from dsclab.verify.sim.simulation import X_NAMES, Y_NAMES, _first_bad
+    X, Y = np.zeros((len(X_NAMES), 3)), np.zeros((len(Y_NAMES), 3))
+    X[0, 1], Y[0, 1] = np.inf, -1e17
+    assert _first_bad(X, Y, 1e6) == (1, Y_NAMES[0], -1e17)
+    Y[0, 1] = 0.0
+    assert _first_bad(X, Y, 1e6) == (1, X_NAMES[0], np.inf)
