@@ -58,6 +58,7 @@ import casadi as ca
 from .errors import CompilerWarning, DsclabWarning
 
 __all__ = ["CompiledLibrary", "compiled", "cache_dir", "find_compiler", "remove_stale_temporaries",
+           "process_alive",
            "CFLAGS", "CacheWarning",
            "STALE_SECONDS", "ABANDONED_SECONDS"]
 
@@ -192,8 +193,14 @@ def _sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
-def _alive(pid: int) -> bool:
-    """Whether a process ``pid`` runs (on this machine, in this PID namespace)."""
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` runs on this machine (a zombie, killed but not yet reaped, does not).
+
+    Examples
+    --------
+    >>> process_alive(os.getpid())
+    True
+    """
     if pid == os.getpid():
         return True
     try:
@@ -202,7 +209,11 @@ def _alive(pid: int) -> bool:
         return False
     except (PermissionError, OverflowError, OSError):  # another user's process: it exists
         return True
-    return True
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):  # no /proc: trust kill(pid, 0)
+        return True
 
 
 def remove_stale_temporaries(cache: Path, *, now: float | None = None) -> list[Path]:
@@ -237,7 +248,7 @@ def remove_stale_temporaries(cache: Path, *, now: float | None = None) -> list[P
             age = now - entry.stat(follow_symlinks=False).st_mtime
         except OSError:
             continue
-        if age > ABANDONED_SECONDS or (age > STALE_SECONDS and not _alive(int(m["pid"]))):
+        if age > ABANDONED_SECONDS or (age > STALE_SECONDS and not process_alive(int(m["pid"]))):
             try:
                 os.unlink(entry.path)
             except OSError:

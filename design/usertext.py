@@ -195,11 +195,7 @@ def mpl_literal(text: str, *, max_len: int = 120) -> str:
     """
     if len(text) > max_len:
         text = text[:max(max_len - 1, 0)] + "…"
-    out = []
-    for ch in text:
-        shown = ch if ch == "\n" else _visible(ch, ascii_only=False)
-        out.append(shown.replace("$", r"\$"))
-    return "".join(out)
+    return "\n".join(one_line(line) for line in text.split("\n")).replace("$", r"\$")
 
 
 def one_line(text: str) -> str:

@@ -80,18 +80,16 @@ def run_simulation(scenario: Scenario, out: str | Path, *, progress: bool = Fals
     out = prepare_output_dir(out)
     try:
         trace = simulate(scenario, progress=progress, controller_lib=controller_lib)
-    except DivergenceError as exc:
+    except (DivergenceError, IntegratorError) as exc:
         if exc.partial is not None and exc.partial.n > 0:
             exc.partial.save(out / "trace_partial.npz")
-        write_json(out / "summary.json", {"scenario": scenario.name, "diverged": {
-            "time": exc.time, "signal": exc.signal, "value": exc.value, "message": str(exc)}})
-        raise
-    except IntegratorError as exc:
-        if exc.partial is not None and exc.partial.n > 0:
-            exc.partial.save(out / "trace_partial.npz")
-        write_json(out / "summary.json", {"scenario": scenario.name, "integrator_failed": {
-            "integrator": exc.integrator, "time": exc.time, "step": exc.step,
-            "message": exc.solver_message, "error": str(exc)}})
+        event = ({"diverged": {"time": exc.time, "signal": exc.signal, "value": exc.value,
+                               "message": str(exc)}}
+                 if isinstance(exc, DivergenceError) else
+                 {"integrator_failed": {"integrator": exc.integrator, "time": exc.time,
+                                        "step": exc.step, "message": exc.solver_message,
+                                        "error": str(exc)}})
+        write_json(out / "summary.json", {"scenario": scenario.name, **event})
         raise
     summary = trace.summary()
     files = {"trace": trace.save(out / "trace.npz"),

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ...design.errors import ScenarioError
 from ...design.scenario import Scenario
+from ..sim.budget import check_window
 from ..sim.metrics import MetricOptions
 from ..studies.montecarlo import montecarlo, parse_spread
 from .args import add_scenario_option, number, wants_progress
@@ -73,10 +74,8 @@ def run(args) -> int:
     """
     scenario = Scenario.load(args.scenario)
     progress = wants_progress(args)
-    t0 = getattr(args, "t0", MetricOptions().t0)
-    if not t0 < scenario.simulation.duration:
-        raise ScenarioError("--t0", f"less than the scenario's duration "
-                                    f"{scenario.simulation.duration:g} s", t0)
+    t0 = check_window(scenario.simulation.duration, getattr(args, "t0", MetricOptions().t0),
+                      scenario.simulation.dt, field="--t0")
     mc = montecarlo(scenario, n=args.n, spread=args.spread, seed=args.seed, band=args.band,
                     workers=args.workers, worst=args.worst, out=args.out, progress=progress,
                     options=MetricOptions(t0=t0, max_abs=scenario.simulation.max_abs))

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 from typing import Iterator
 
 from ...design.errors import BudgetError, ScenarioError
+from ...design.functions import N_X, N_Y
 from ...design.scenario import MAX_STEPS
 
 __all__ = ["MAX_MEMORY", "MAX_RUNS", "MAX_SECONDS", "MAX_STEPS", "SECONDS_PER_STEP", "STEP_FIELD",
@@ -66,7 +67,7 @@ MAX_SECONDS = 3600.0
 SECONDS_PER_STEP = {"rk4": 6e-6, "cvodes": 1e-3, "batch": 1e-6}
 #: Rows of numbers a trace holds per sample: 18 closed-loop states, 17 outputs, the time
 #: and the two disturbance torques (:func:`dsclab.verify.sim.simulation.simulate`).
-TRACE_ROWS = 18 + 17 + 3
+TRACE_ROWS = N_X + N_Y + 3
 
 _UNITS = {"": 1, "b": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
 _SIZE = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:e[+-]?[0-9]+)?)\s*([kmgt]?)(i?b)?\s*$", re.I)

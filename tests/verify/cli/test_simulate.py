@@ -72,3 +72,19 @@ def _bs_scenario(tmp_path):
     path = tmp_path / "bs.toml"
     Scenario.paper().with_controller(kind="backstepping").to_toml(path)
     return path
+
+
+def test_integrator_failure_exit_1_with_its_own_summary(tmp_path, capsys):
+    """A cvodes failure is recorded as integrator_failed (not diverged) in summary.json."""
+    from dsclab.design.scenario import Scenario
+    s = Scenario.load("paper-noise-free").with_simulation(duration=0.01, integrator="cvodes",
+                                                          rtol=1e-300, atol=1e-300)
+    s.save(tmp_path / "tight.toml")
+    assert main(["simulate", "--scenario", str(tmp_path / "tight.toml"), "--out",
+                 str(tmp_path / "o"), "--progress", "off"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "integrator cvodes failed at t = " in err[0]
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert "diverged" not in summary
+    assert summary["integrator_failed"]["integrator"] == "cvodes"
+    assert summary["integrator_failed"]["message"] in err[0]

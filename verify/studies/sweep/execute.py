@@ -35,6 +35,7 @@ from typing import Any, Iterator, Sequence
 
 import numpy as np
 
+from ....design.compile import process_alive
 from ....design.scenario import Scenario
 from ...sim.budget import check_study, check_window
 from ...sim.metrics import METRICS, MetricOptions
@@ -281,27 +282,12 @@ def evaluate_block(base: dict, options: Sequence[float], tasks: Sequence[tuple])
     return _evaluator(base)(list(tasks), MetricOptions(t0=t0, band=band, max_abs=max_abs))
 
 
-def _alive(pid: int) -> bool:
-    """Whether process ``pid`` runs (a zombie, killed but not yet reaped, does not)."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # pragma: no cover (another user's process: it exists)
-        return True
-    try:
-        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):  # no /proc: trust kill(pid, 0)
-        return True
-
-
 def _watch_parent(parent: int, interval: float = 0.5) -> None:
     """Exit this worker process when the sweep's process is gone (e.g. it was killed)."""
     ppid = os.getppid()
     while True:
         time.sleep(interval)
-        if os.getppid() != ppid or not _alive(parent):
+        if os.getppid() != ppid or not process_alive(parent):
             os._exit(1)
 
 
