@@ -51,8 +51,10 @@ from typing import Any
 import numpy as np
 
 from ...design.errors import ScenarioError
+from ...design.outdir import prepare_output_dir
 from ...design.params import PhysicalParams
 from ...design.scenario import Scenario
+from ...design.usertext import mpl_literal
 from ..sim.batch import default_workers
 from ..sim.budget import check_study, check_window
 from ..sim.metrics import UNITS, MetricOptions
@@ -288,7 +290,6 @@ class MonteCarlo:
             ax.set_title(f"{m} ({UNITS.get(m, 'm')})", fontsize="medium")
             ax.legend(fontsize="x-small")
             ax.grid(True, lw=0.4, alpha=0.6)
-        from ...design.usertext import mpl_literal  # user text is drawn literally
         fig.suptitle(f"Monte Carlo, {mpl_literal(self.scenario.name)}: {self.n} runs, "
                      "physical parameters "
                      f"± {100 * self.spread:g}% and disturbance seeds; {self.fraction_in_band:.0%} "
@@ -376,7 +377,6 @@ def montecarlo(scenario: Scenario, *, n: int = 200, spread: float | str = 0.2, s
                     parallel=BATCH)
     spread = parse_spread(spread)
     if out is not None:   # claimed before the runs: a bad out costs nothing
-        from ...design.outdir import prepare_output_dir
         prepare_output_dir(out)
     variants, factors, seeds = perturbed_scenarios(scenario, n=n, spread=spread, seed=seed)
     rows = evaluate_in_batches([scenario] + variants, workers=workers, options=opts, progress=progress,

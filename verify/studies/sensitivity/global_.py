@@ -50,8 +50,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ....design.errors import ScenarioError
+from ....design.outdir import prepare_output_dir
 from ....design.params import Gains, PhysicalParams
 from ....design.scenario import Scenario, read_toml
+from ....design.usertext import mpl_literal
 from ...sim.batch import default_workers
 from ...sim.budget import check_study
 from ...sim.metrics import METRICS, UNITS, MetricOptions
@@ -356,7 +358,6 @@ class GlobalSensitivity:
             ax.legend(fontsize="x-small", loc="lower right")
         for ax in axes[m:]:
             ax.set_visible(False)
-        from ....design.usertext import mpl_literal  # user text is drawn literally
         fig.suptitle(f"{self.method} global sensitivity, scenario "
                      f"{mpl_literal(repr(self.scenario))} "
                      f"({self.n_runs} runs; bars: {100 * self.conf_level:g}% bootstrap intervals)")
@@ -377,7 +378,6 @@ class GlobalSensitivity:
 
     def save(self, out: str | Path) -> dict[str, Path]:
         """Write ``sensitivity_<method>.txt``, ``.json``, ``.png`` to ``out``."""
-        from ....design.outdir import prepare_output_dir
         out = prepare_output_dir(out)   # OutputError (one line) when out cannot be used
         stem = f"sensitivity_{self.method}"
         files = {f"{stem}.txt": out / f"{stem}.txt", f"{stem}.json": out / f"{stem}.json",

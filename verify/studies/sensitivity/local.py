@@ -43,8 +43,10 @@ import numpy as np
 
 from ....design.errors import ScenarioError
 from ....design.functions import N_P, N_X
+from ....design.outdir import prepare_output_dir
 from ....design.params import Gains, PhysicalParams
 from ....design.scenario import Scenario
+from ....design.usertext import mpl_literal
 from ...sim.batch import BatchRunner, compiled_chunk, default_workers
 from ...sim.budget import check_gradient
 from ...sim.errors import DivergenceError
@@ -264,7 +266,6 @@ class LocalSensitivity:
             ax.grid(True, axis="x", lw=0.4, alpha=0.6)
         for ax in axes[m:]:
             ax.set_visible(False)
-        from ....design.usertext import mpl_literal  # user text is drawn literally
         fig.suptitle(f"local sensitivity (reverse-mode AD through the run), scenario "
                      f"{mpl_literal(repr(self.scenario))}: a 1 % larger p changes J by ≈ bar %")
         return fig
@@ -288,7 +289,6 @@ class LocalSensitivity:
 
     def save(self, out: str | Path) -> dict[str, Path]:
         """Write ``sensitivity_local.txt``, ``.json`` and ``tornado.png`` to ``out``."""
-        from ....design.outdir import prepare_output_dir
         out = prepare_output_dir(out)   # OutputError (one line) when out cannot be used
         files = {"sensitivity_local.txt": out / "sensitivity_local.txt",
                  "sensitivity_local.json": out / "sensitivity_local.json"}
