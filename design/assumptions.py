@@ -62,7 +62,7 @@ def reference_zeros(schedule: Schedule) -> tuple[float, list[float]]:
 @check("assumption3", claim="Assumption 3 holds for the Section IV reference: z_r = (v_r, ω_r) is "
                             "bounded and v_r > 0",
        method="exact minimum of each segment's v_r(t) on its closed interval (end points and "
-              "critical points, SymPy solveset)", expect="refuted", order=9.5)
+              "critical points, SymPy solveset)", order=9.5)
 def check_assumption3(*, schedule: Schedule | None = None) -> Finding:
     """Assumption 3 against the reference velocities of Section IV.
 
@@ -90,7 +90,7 @@ def check_assumption3(*, schedule: Schedule | None = None) -> Finding:
                             "with d_mi = 0.5 for 'Gaussian random noises with mean 0 and "
                             "variance 0.5'",
        method="exact tail probability P(|τ_di| > d_mi) = erfc(d_mi/(σ√2)); the largest draw "
-              "of the seeded 60 s realization", expect="refuted", order=2.6)
+              "of the seeded 60 s realization", order=2.6)
 def check_assumption1(*, disturbance: Disturbance | None = None,
                       d_m: tuple[float, float] | None = None) -> Finding:
     """Assumption 1 against the Gaussian disturbance of Section IV.

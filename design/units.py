@@ -212,7 +212,7 @@ def inferred_dimensions() -> dict[str, u.Dimension]:
              "model (1)–(5)",
        method="dimensional analysis: dimensions inferred from (1), (2), (5) and Assumption 1 "
               "by homogeneity, compared with sympy.physics.units of the printed units",
-       expect="misprint", order=40.0)
+       order=40.0)
 def check_section4_units(*, printed: Mapping[str, tuple] = PRINTED) -> Finding:
     """Compare the printed units of Section IV with the inferred dimensions.
 
@@ -272,7 +272,7 @@ def steady_state_voltage() -> tuple[sp.Expr, sp.Expr]:
        method="steady state of (2), (5) on the straight line of the last 10 s (z = v_r/r, "
               "ż = 0, i̇_a = 0, τ_d = 0) solved symbolically for u, evaluated with K_T read in "
               "the printed unit and in N·m/A, compared with u(60 s) of Fig. 3(a)",
-       expect="misprint", order=40.1)
+       order=40.1)
 def check_section4_kt(*, kt_unit: tuple[str, sp.Expr] = PRINTED["k_t"][1:]) -> Finding:
     """Which unit of K_T reproduces the final voltage of Fig. 3(a).
 

@@ -132,7 +132,7 @@ def eq8_actuator() -> sp.Matrix:
 
 @check("eq5", claim="(5) follows from the motor model (3) and the gear relations (4)",
        method="substitute θ̇_m = N z and τ = N τ_m of (4) into (3); compare entry by entry",
-       expect="holds", order=5.0)
+       order=5.0)
 def check_eq5(*, torque: sp.Matrix | None = None, voltage: sp.Matrix | None = None) -> Finding:
     """(5) from (3) and (4).
 
@@ -154,7 +154,7 @@ def check_eq5(*, torque: sp.Matrix | None = None, voltage: sp.Matrix | None = No
 
 
 @check("eq8", claim="(8) is the voltage equation of (5) solved for i̇_a with x2 = z, x3 = i_a",
-       method="solve (5) for i̇_a symbolically and compare with (8)", expect="holds", order=8.0)
+       method="solve (5) for i̇_a symbolically and compare with (8)", order=8.0)
 def check_eq8(*, printed: sp.Matrix | None = None) -> Finding:
     """(8) from (5).
 

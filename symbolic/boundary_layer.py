@@ -27,9 +27,10 @@ import numpy as np
 import sympy as sp
 
 from .adaptation import eq15_ahat_dot
+from .closed_loop import total_derivative
 from .checking import Finding, Verdict, check, evaluate, fmt, identity, matrix_identity, sample_point
 from .error_surfaces import eq11_error_dynamics, eq13_alpha1, eq13_S13_dot
-from .filters import eq16_x2f_dot, eq23_x3f_dot
+from .filters import eq16_x2f_dot, eq23_x3f_dot, eq28_y2, eq29_y3
 from .regressors import eq19_Phi1
 from .signals import (S11, S12, S13, S21, S22, Sb13, alpha1, alpha2, x2fdot1, x2fdot2, xbar21,
                       xbar22, xbar31, xbar32, y21, y22)
@@ -42,42 +43,6 @@ __all__ = [
     "eq32_Xi1_printed", "eq31_Xi2", "eq32_Xi2_printed", "check_eq30", "check_eq31",
     "check_eq32_Xi1", "check_eq32_Xi2", "XBAR2_DOT", "XBAR3_DOT",
 ]
-
-
-def total_derivative(expr, rates: Mapping[sp.Symbol, sp.Expr]):
-    """d/dt of ``expr`` by the chain rule, ``rates`` mapping each symbol to its derivative.
-
-    Examples
-    --------
-    >>> x, y = sp.symbols('x y')
-    >>> total_derivative(x * y, {x: 1, y: 2})
-    2*x + y
-    """
-    if isinstance(expr, sp.MatrixBase):
-        return expr.applyfunc(lambda e: total_derivative(e, rates))
-    return sp.Add(*[sp.diff(expr, s) * r for s, r in rates.items() if expr.has(s)])
-
-
-def eq28_y2() -> sp.Matrix:
-    """y2 = x2f − x̄2, (28).
-
-    Examples
-    --------
-    >>> eq28_y2()[0]
-    x2f1 - xbar21
-    """
-    return sp.Matrix([x2f1 - xbar21, x2f2 - xbar22])
-
-
-def eq29_y3() -> sp.Matrix:
-    """y3 = x3f − x̄3, (29).
-
-    Examples
-    --------
-    >>> eq29_y3()[1]
-    x3f2 - xbar32
-    """
-    return sp.Matrix([x3f1 - xbar31, x3f2 - xbar32])
 
 
 def _explicit(expr):
@@ -215,7 +180,7 @@ def _boundary_layer(filter_rhs: sp.Matrix, y: sp.Matrix, tau: sp.Symbol, xbar_do
 @check("eq30", claim="(30): with y2 = x2f − x̄2 (28) and the filter (16), ẏ2 = −y2/τ2 + Ξ1 "
                      "where Ξ1 = −dx̄2/dt",
        method="substitute (16) and (28); the remainder must vanish for every x̄2 and its rate",
-       expect="holds", order=30.0)
+       order=30.0)
 def check_eq30(*, printed: sp.Matrix | None = None) -> Finding:
     """(30) from (16) and (28); ``printed`` is ẏ2 in terms of y2 and ``XBAR2_DOT``.
 
@@ -230,7 +195,7 @@ def check_eq30(*, printed: sp.Matrix | None = None) -> Finding:
 @check("eq31", claim="(31): with y3 = x3f − x̄3 (29) and the filter (23), ẏ3 = −y3/τ3 + Ξ2 "
                      "where Ξ2 = −dx̄3/dt",
        method="substitute (23) and (29); the remainder must vanish for every x̄3 and its rate",
-       expect="holds", order=31.0)
+       order=31.0)
 def check_eq31(*, printed: sp.Matrix | None = None) -> Finding:
     """(31) from (23) and (29); ``printed`` is ẏ3 in terms of y3 and ``XBAR3_DOT``.
 
@@ -251,7 +216,7 @@ def _point(exprs, seed: int) -> dict:
                          "i.e. −dx̄2/dt along the closed loop",
        method="chain rule along (11), (13), (15) with x2 = S2 + y2 + x̄2; compare shape and "
               "values at a seeded point with the printed sum (v = h1, w = h2, z_r = (v_r, ω_r))",
-       expect="misprint", order=32.0)
+       order=32.0)
 def check_eq32_Xi1(*, printed: sp.Matrix | None = None, seed: int = 0) -> Finding:
     """Ξ1 of (32) against −dx̄2/dt.
 
@@ -289,7 +254,7 @@ def check_eq32_Xi1(*, printed: sp.Matrix | None = None, seed: int = 0) -> Findin
 @check("eq32-Xi2", claim="(32): Ξ2 as printed, k4 Ṡ2 + (â̇3Φ1Φ1ᵀS2 + ...)/(2δ2²), is the Ξ2 of "
                          "(31), i.e. −dx̄3/dt with x̄3 of (21)",
        method="chain rule of (21) in x2, ẋ2f, S2, â3; factor printed − derived and name the "
-              "parameter factor", expect="misprint", order=32.1)
+              "parameter factor", order=32.1)
 def check_eq32_Xi2(*, printed: sp.Matrix | None = None) -> Finding:
     """Ξ2 of (32) against −dx̄3/dt.
 

@@ -34,7 +34,7 @@ from __future__ import annotations
 import enum
 import time
 import traceback
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -77,6 +77,15 @@ class Finding:
         symbol name → value; plain numbers that anyone can plug in.
     corrected
         For ``misprint``: the corrected statement.
+    condition_expr
+        The formula part of ``condition`` as a SymPy Boolean (a relational, or
+        ``And``/``Or`` of them): what ``dsclab check`` compares with the expected
+        condition by symbolic equivalence.
+    corrected_expr
+        The corrected form as a SymPy object (an ``Eq``, a matrix, ...), compared the same way.
+    refutes
+        ``point → bool``: whether a point (symbol name → value) violates the claim.
+        ``dsclab check`` re-evaluates the expected counterexample with it.
 
     Examples
     --------
@@ -89,6 +98,10 @@ class Finding:
     condition: str | None = None
     counterexample: Mapping[str, float] | None = None
     corrected: str | None = None
+    condition_expr: sp.Basic | None = None
+    corrected_expr: sp.Basic | None = None
+    refutes: Callable[[Mapping[str, float]], bool] | None = field(default=None, compare=False,
+                                                                  repr=False)
 
 
 @dataclass(frozen=True)
@@ -105,9 +118,15 @@ class CheckSpec:
     id: str
     claim: str
     method: str
-    expect: Verdict
     order: float
     func: Callable[..., Finding]
+
+    @property
+    def expect(self) -> Verdict | None:
+        """The verdict recorded for this id in ``symbolic/expected.toml`` (None: no record)."""
+        from .expected import expected_for   # expected.py imports this module
+        rec = expected_for(self.id)
+        return None if rec is None else rec.verdict
 
 
 @dataclass(frozen=True)
@@ -155,7 +174,7 @@ class CheckResult:
 REGISTRY: dict[str, CheckSpec] = {}
 
 
-def check(id: str, *, claim: str, method: str, expect: Verdict | str, order: float):
+def check(id: str, *, claim: str, method: str, order: float):
     """Register a check function under ``id``.
 
     The function must be named ``check_<id>`` with ``-`` written ``_``, so that
@@ -169,29 +188,24 @@ def check(id: str, *, claim: str, method: str, expect: Verdict | str, order: flo
         The claim in words (the table's second column).
     method
         How it is checked (symbolic simplification, certificate, counterexample...).
-    expect
-        The verdict the project has established; ``dsclab check`` exits 1 when
-        any check gives another.
     order
         Position in the paper, for the table (roughly the equation number).
 
     Examples
     --------
-    >>> @check('demo-1', claim='1 = 1', method='trivial', expect='holds', order=0)
+    >>> @check('demo-1', claim='1 = 1', method='trivial', order=0)
     ... def check_demo_1():
     ...     return identity(sp.Integer(1), sp.Integer(1))
     >>> run_check(REGISTRY.pop('demo-1')).verdict.value
     'holds'
     """
-    expect = Verdict(expect)
-
     def register(func: Callable[..., Finding]) -> Callable[..., Finding]:
         want = "check_" + id.replace("-", "_")
         if func.__name__ != want:
             raise NameError(f"check {id!r} must be a function named {want}, not {func.__name__}")
         if id in REGISTRY and REGISTRY[id].func.__qualname__ != func.__qualname__:
             raise KeyError(f"check id {id!r} registered twice")
-        REGISTRY[id] = CheckSpec(id, claim, method, expect, float(order), func)
+        REGISTRY[id] = CheckSpec(id, claim, method, float(order), func)
         return func
 
     return register
@@ -204,7 +218,7 @@ def run_check(spec: CheckSpec, **overrides) -> CheckResult:
 
     Examples
     --------
-    >>> spec = CheckSpec('z', 'claim', 'm', Verdict.HOLDS, 0, lambda: 1 / 0)
+    >>> spec = CheckSpec('z', 'claim', 'm', 0, lambda: 1 / 0)
     >>> run_check(spec).verdict.value
     'error'
     """

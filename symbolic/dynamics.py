@@ -151,7 +151,7 @@ def eq7_dynamics(*, m11: sp.Expr | None = None, m12: sp.Expr | None = None) -> s
                            "definite, for every positive value of the physical parameters",
        method="symmetry by structure; positive definiteness by certificate: the eigenvalues "
               "m11 ± m12 expand to sums of positive terms (no numbers assumed)",
-       expect="holds", order=2.5)
+       order=2.5)
 def check_property_M(*, M: sp.Matrix | None = None) -> Finding:
     """The Property of Section II for M of (2).
 
@@ -185,7 +185,7 @@ def check_property_M(*, M: sp.Matrix | None = None) -> Finding:
 
 @check("eq7", claim="(7) is (2) solved for ż with τ = N K_T i_a of (5) and x2 = z, x3 = i_a",
        method="solve M ż = N K_T x3 − C(ẋ1) x2 − D x2 − τ_d symbolically and compare with (7)",
-       expect="holds", order=7.0)
+       order=7.0)
 def check_eq7(*, printed: sp.Matrix | None = None) -> Finding:
     """(7) from (2) and (5).
 

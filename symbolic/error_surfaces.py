@@ -131,7 +131,7 @@ def _error_surface_inverse() -> dict:
                      "kinematics (6) and the reference robot (9)",
        method="differentiate (10) by the chain rule along (6), (9); express x_r, y_r, θ_r "
               "through S11, S12, S̄13 (inverse of (10)); expand_trig and cancel",
-       expect="holds", order=11.0)
+       order=11.0)
 def check_eq11(*, printed: sp.Matrix | None = None) -> Finding:
     """(11) from (10), (6), (9).
 
@@ -151,7 +151,7 @@ def check_eq11(*, printed: sp.Matrix | None = None) -> Finding:
 
 @check("eq13", claim="(13): Ṡ13 with S13 of (12), α1 included, follows from (11)",
        method="differentiate S̄13 + arctan(k1 S12 v_r) along (11) with v̇_r; cancel the "
-              "rational difference", expect="holds", order=13.0)
+              "rational difference", order=13.0)
 def check_eq13(*, printed: sp.Expr | None = None) -> Finding:
     """(13) from (12) and (11).
 

@@ -1,4 +1,4 @@
-"""First-order DSC filters (16) and (23).
+"""First-order DSC filters (16), (23) and their boundary-layer errors (28), (29).
 
 Examples
 --------
@@ -14,7 +14,7 @@ import sympy as sp
 from .signals import xbar21, xbar22, xbar31, xbar32
 from .symbols import tau2, tau3, x2f1, x2f2, x3f1, x3f2
 
-__all__ = ["eq16_x2f_dot", "eq23_x3f_dot"]
+__all__ = ["eq16_x2f_dot", "eq23_x3f_dot", "eq28_y2", "eq29_y3"]
 
 
 def eq16_x2f_dot() -> sp.Matrix:
@@ -37,3 +37,25 @@ def eq23_x3f_dot() -> sp.Matrix:
     (-x3f2 + xbar32)/tau3
     """
     return sp.Matrix([(xbar31 - x3f1) / tau3, (xbar32 - x3f2) / tau3])
+
+
+def eq28_y2() -> sp.Matrix:
+    """y2 = x2f − x̄2, (28).
+
+    Examples
+    --------
+    >>> eq28_y2()[0]
+    x2f1 - xbar21
+    """
+    return sp.Matrix([x2f1 - xbar21, x2f2 - xbar22])
+
+
+def eq29_y3() -> sp.Matrix:
+    """y3 = x3f − x̄3, (29).
+
+    Examples
+    --------
+    >>> eq29_y3()[1]
+    x3f2 - xbar32
+    """
+    return sp.Matrix([x3f1 - xbar31, x3f2 - xbar32])

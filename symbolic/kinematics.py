@@ -80,7 +80,7 @@ def rolling_kinematics() -> sp.Matrix:
 @check("eq6", claim="(6) ẋ1 = J(x1) x2, i.e. (1), follows from rolling without slipping of "
                     "both wheels and no side slip of P0",
        method="solve the three velocity constraints for q̇ and compare with J(q) z entry by "
-              "entry (symbolic)", expect="holds", order=6.0)
+              "entry (symbolic)", order=6.0)
 def check_eq6(*, printed: sp.Matrix | None = None) -> Finding:
     """(6) against the velocity constraints.
 

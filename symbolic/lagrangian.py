@@ -308,7 +308,7 @@ def lagrange_Cz() -> sp.Matrix:
        method="sympy.physics.mechanics: kinetic energy of body and wheels, Lagrange's "
               "equations projected on the admissible velocities; entries compared by "
               "simplification",
-       expect="holds", order=2.2)
+       order=2.2)
 def check_eq2_lagrange(*, M: sp.Matrix | None = None, Cz: sp.Matrix | None = None) -> Finding:
     """Compare the derived M and C(q̇) z with those of (2).
 

@@ -112,7 +112,7 @@ def eq36_V1dot_printed() -> tuple[sp.Expr, sp.Expr]:
                      "both lines of (36) exactly",
        method="chain rule on (34) with (11), (13) (checks eq11, eq13), sin S̄13 = −sin φ + S13 α2 "
               "(check eq36-sin), x2 = S2 + y2 + x̄2; cancel the rational difference",
-       expect="holds", order=36.0)
+       order=36.0)
 def check_eq36(*, printed: tuple[sp.Expr, sp.Expr] | None = None) -> Finding:
     """V̇1 against (36).
 
@@ -192,7 +192,7 @@ def _solution_text(sol: dict) -> str:
        method="Sylvester's criterion on the symmetric part of (N K_T)⁻¹M, M's entries symbolic: "
               "leading minors, positive factors dropped (assumptions, (2)); what is left is the "
               "condition, searched for a parameter set that satisfies it (else refuted) and one "
-              "that violates it", expect="holds if", order=35.0)
+              "that violates it", order=35.0)
 def check_eq35(*, P: sp.Matrix | None = None, trials: int = 200, seed: int = 0) -> Finding:
     """Positive definiteness of the S2 block of V2.
 
@@ -296,7 +296,7 @@ def _m12():
               "entries symbolic; solve the remainder's coefficients (as a polynomial in the "
               "signals) for the parameters, keep the admissible solutions under which the "
               "remainder cancels to 0 (refuted when there is none)",
-       expect="holds if", order=37.0)
+       order=37.0)
 def check_eq37(*, P: sp.Matrix | None = None) -> Finding:
     """The derivative of V2 behind the first line of (37).
 
@@ -404,7 +404,7 @@ def check_eq37(*, P: sp.Matrix | None = None) -> Finding:
 @check("eq37-young", claim="(37), second line: S2ᵀx3 = S2ᵀx̄3 + S2ᵀS3 + S2ᵀy3 and Young's "
                            "inequality S2ᵀΦ1W1 ≤ (S2ᵀΦ1W1)²/(2δ1²) + δ1²/2 (and for S3ᵀΦ2W2, δ2)",
        method="x3 = S3 + y3 + x̄3 by (24), (29); certificate: the slack is "
-              "(w1 − δ1²)²/(2δ1²) + (w2 − δ2²)²/(2δ2²)", expect="holds", order=37.1)
+              "(w1 − δ1²)²/(2δ1²) + (w2 − δ2²)²/(2δ2²)", order=37.1)
 def check_eq37_young(*, second_line: sp.Expr | None = None) -> Finding:
     """Line 1 → line 2 of (37).
 
@@ -433,7 +433,7 @@ def _lagrange_identity_terms(a, b):
 @check("eq37-cs", claim="(37), third line: (S2ᵀΦ1W1)² ≤ a3 S2ᵀΦ1Φ1ᵀS2 with a3 = ‖W1‖², and "
                         "(S3ᵀΦ2W2)² ≤ a4 S3ᵀΦ2Φ2ᵀS3 with a4 = ‖W2‖² (Cauchy–Schwarz)",
        method="certificate by Lagrange's identity ‖a‖²‖b‖² − (aᵀb)² = Σ_{i<j}(a_i b_j − a_j b_i)² "
-              "for a = ΦᵀS ∈ R¹⁰ (R⁶), b = W", expect="holds", order=37.2)
+              "for a = ΦᵀS ∈ R¹⁰ (R⁶), b = W", order=37.2)
 def check_eq37_cs(*, dims: tuple[int, int] = (10, 6), weight: sp.Expr = sp.Integer(1)) -> Finding:
     """Cauchy–Schwarz with a3, a4.
 
@@ -462,7 +462,7 @@ def check_eq37_cs(*, dims: tuple[int, int] = (10, 6), weight: sp.Expr = sp.Integ
 @check("eq38", claim="(38): substituting (21), (22), (26), (27) into (37) gives −k4‖S2‖² − "
                      "k5‖S3‖² + σ3ã3â3 + σ4ã4â4 for the S2, S3, ã3, ã4 terms",
        method="expand the terms of (37) with x̄3, â̇3, u, â̇4 of (21), (22), (26), (27) "
-              "(Φ1, Φ2 as in (19), (20)) and compare with (38)", expect="holds", order=38.0)
+              "(Φ1, Φ2 as in (19), (20)) and compare with (38)", order=38.0)
 def check_eq38(*, xbar3: sp.Matrix | None = None, ahat3_dot: sp.Expr | None = None,
                u: sp.Matrix | None = None, ahat4_dot: sp.Expr | None = None) -> Finding:
     """(37) → (38).

@@ -22,8 +22,11 @@ __all__ = ["plant_rhs", "PLANT_INPUTS"]
 PLANT_INPUTS = {"x1": X1, "x2": X2, "x3": X3, "u": U, "tau_d": TAU_D, "phys": PHYSICAL}
 
 
-def plant_rhs() -> sp.Matrix:
+def plant_rhs(**inertia) -> sp.Matrix:
     """(ẋ1, ẋ2, ẋ3) of (6)-(8), stacked (7×1).
+
+    ``inertia`` (``m11=..., m12=...``) is passed to
+    :func:`~dsclab.symbolic.dynamics.eq7_dynamics`, to keep M's entries as symbols.
 
     Examples
     --------
@@ -31,4 +34,4 @@ def plant_rhs() -> sp.Matrix:
     >>> plant_rhs()[5].has(u1)
     True
     """
-    return sp.Matrix.vstack(eq6_kinematics(), eq7_dynamics(), eq8_actuator())
+    return sp.Matrix.vstack(eq6_kinematics(), eq7_dynamics(**inertia), eq8_actuator())

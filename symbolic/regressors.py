@@ -261,7 +261,7 @@ def feasibility(conditions: list[sp.Expr], *, trials: int = 200, seed: int = 0,
 @check("eq19", claim="(18)–(19): (N K_T)⁻¹ M Ṡ2 = Φ1 W1 + x3 exactly, with Φ1, W1 as printed "
                      "in (19)", method="compute (N K_T)⁻¹ M (ẋ2 − ẋ2f) along (7) and subtract "
                                        "Φ1 W1 + x3; solve the remainder for τ_d",
-       expect="holds if", order=19.0)
+       order=19.0)
 def check_eq19(*, Phi1: sp.Matrix | None = None, W1: sp.Matrix | None = None) -> Finding:
     """The factorization behind (18), and what W1's disturbance entries stand for.
 
@@ -300,7 +300,7 @@ def check_eq19(*, Phi1: sp.Matrix | None = None, W1: sp.Matrix | None = None) ->
               "factors positive by assumption or by (2), drop sign conditions implied by the "
               "others, and name what is left (refuted when it fails for every sampled parameter "
               "set)",
-       expect="holds if", order=18.0)
+       order=18.0)
 def check_eq18(*, W1: sp.Matrix | None = None, trials: int = 200, seed: int = 0) -> Finding:
     """The componentwise reading of the inequality (18).
 
@@ -416,7 +416,7 @@ def check_eq18(*, W1: sp.Matrix | None = None, trials: int = 200, seed: int = 0)
 @check("eq19-bound", claim="a3 = ‖W1‖² bounds ‖W1(t)‖² (W1 with −τ_di/(n_i k_ti)) under "
                            "Assumption 1, as the Young step of (37) needs",
        method="certificate: with p_i = d_mi − τ_di ≥ 0, q_i = d_mi + τ_di ≥ 0 the slack is "
-              "Σ p_i q_i/(n_i k_ti)²", expect="holds", order=19.1)
+              "Σ p_i q_i/(n_i k_ti)²", order=19.1)
 def check_eq19_bound(*, W1: sp.Matrix | None = None) -> Finding:
     """‖W1(t)‖² ≤ ‖W1‖² = a3.
 
@@ -436,7 +436,7 @@ def check_eq19_bound(*, W1: sp.Matrix | None = None) -> Finding:
 
 @check("eq25", claim="(25): L_a Ṡ3 = u + Φ2 W2 along (8), with Φ2, W2 of (20)",
        method="compute L_a (ẋ3 − ẋ3f) along (8) and subtract u + Φ2 W2 (symbolic)",
-       expect="holds", order=25.0)
+       order=25.0)
 def check_eq25(*, Phi2: sp.Matrix | None = None, W2: sp.Matrix | None = None) -> Finding:
     """(25) with (20).
 
@@ -455,8 +455,7 @@ def check_eq25(*, Phi2: sp.Matrix | None = None, W2: sp.Matrix | None = None) ->
                         "needs only four tuning (adapted) parameters",
        method="count entries; Jacobian rank of (W1, W2) w.r.t. the 22 physical parameters at a "
               "seeded rational point (exact arithmetic) and the identities between entries; "
-              "count the adapted estimates of the controller state", expect="holds if",
-       order=27.5)
+              "count the adapted estimates of the controller state", order=27.5)
 def check_remark2(*, W1: sp.Matrix | None = None, W2: sp.Matrix | None = None,
                   claimed: int = 16, seed: int = 0) -> Finding:
     """Remark 2's counts.

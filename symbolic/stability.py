@@ -56,7 +56,7 @@ def _sign_cases(expr: sp.Expr, variables: Sequence[sp.Symbol]):
                          "bounded by their absolute values, S2ᵀS3, S2ᵀy3, y2ᵀΞ1, y3ᵀΞ2 by norms",
        method="sign-case split (2⁷ cases) of the (36) cross terms, each case a sum of "
               "non-negative monomials; Cauchy–Schwarz by the certificate ‖a‖‖b‖(‖a‖‖b‖ − aᵀb) = "
-              "½‖‖b‖a − ‖a‖b‖²", expect="holds", order=39.0)
+              "½‖‖b‖a − ‖a‖b‖²", order=39.0)
 def check_eq39_abs(*, bound_factor: sp.Expr = sp.Rational(1, 2)) -> Finding:
     """Absolute values and norms in the first bound of V̇.
 
@@ -103,7 +103,7 @@ PAPER_CONSTANTS = (1, 1, sp.Rational(7, 4), sp.Rational(1, 2), sp.Rational(3, 4)
        method="certificate: slack = Σ_σ[¼(σ−|S11|)² + ¼(σ−|S13|)² + ¼(|k1v_rS11||S13|−σ)² + "
               "⅛((k1v_rS11)²−S13²)²] + ½(‖S2‖−‖S3‖)² + ½(‖S2‖−‖y3‖)² + Young terms in δ3, δ4, "
               "modulo ‖S2‖² = S21² + S22², ‖y2‖² = y21² + y22²; numeric search if it fails",
-       expect="holds", order=39.1)
+       order=39.1)
 def check_eq39_young(*, constants: Sequence[sp.Expr] = PAPER_CONSTANTS, seed: int = 0) -> Finding:
     """The Young step with the paper's constants 7/4, 3/4, 1, 1/2.
 
@@ -162,7 +162,7 @@ def epsilon() -> sp.Expr:
                            "τ3* and σ_j ã_j â_j ≤ −σ_j ã_j²/2 + σ_j a_j²/2 the bound becomes (39) "
                            "with ε = (δ1² + δ2² + δ3 + δ4 + Σσ_j a_j²)/2",
        method="substitute the gains, â_j = a_j − ã_j; certificate: slack = Σ σ_j â_j²/2",
-       expect="holds", order=39.2)
+       order=39.2)
 def check_eq39_gains(*, eps: sp.Expr | None = None) -> Finding:
     """The gain substitution and the σ-modification bound.
 
@@ -193,7 +193,7 @@ def check_eq39_gains(*, eps: sp.Expr | None = None) -> Finding:
 @check("eq39-Vp", claim="S12 v_r sin(arctan(k1 S12 v_r)) ≥ 0 for all S12 and t, so V_p ≤ "
                         "S12²/(2r) and the S12 term of (39) is non-positive",
        method="sin(arctan x) = x/√(1+x²): the term is k1 v_r² S12²/√(1 + (k1 S12 v_r)²) "
-              "(certificate, for every real v_r, not only v_r > 0)", expect="holds", order=39.3)
+              "(certificate, for every real v_r, not only v_r > 0)", order=39.3)
 def check_eq39_Vp(*, term: sp.Expr | None = None) -> Finding:
     """Non-negativity of the S12 term.
 
@@ -225,8 +225,7 @@ def zeta_bounds(*, M_m: sp.Expr = sp.Symbol("M_m", positive=True),
                           "0 < ζ < min[r k2*, 1, (r/R)k3*, M_m k4*, k5*/L_a,M, τ2*, τ3*, σ_jγ_j/2]",
        method="block by block: slack = Σ (bound_i − ζ)·(manifestly non-negative) + "
               "(1 − ‖Ξ_i‖²/p_i²)(…); sign cases for m12 and for the larger L_a entry; the "
-              "factors that are not manifestly ≥ 0 are the conditions", expect="holds if",
-       order=39.4)
+              "factors that are not manifestly ≥ 0 are the conditions", order=39.4)
 def check_eq39_zeta(*, bounds: Sequence[sp.Expr] | None = None) -> Finding:
     """The final comparison with V (symmetric P, i.e. n1 k_t1 = n2 k_t2 = g).
 
@@ -304,7 +303,7 @@ def _state_vars(expr) -> set:
                           "variables of Ξ1 and Ξ2, so ‖Ξ1‖ ≤ p1 on A1 and ‖Ξ2‖ ≤ p2 on A2",
        method="count the variables of A1 and A2 as printed; collect the state variables Ξ1 "
               "(from −dx̄2/dt) and Ξ2 (from −dx̄3/dt with the rates of x2, ẋ2f, S2, â3) depend on",
-       expect="misprint", order=39.5)
+       order=39.5)
 def check_eq39_sets(*, A2_S_block: str = "S3") -> Finding:
     """The sets A1, A2 of the proof.
 
@@ -353,7 +352,7 @@ def check_eq39_sets(*, A2_S_block: str = "S3") -> Finding:
 @check("theorem1", claim="Theorem 1 / proof: (39) makes {V ≤ μ} invariant once ζ > ε/(2(μ − V_p)), "
                          "under Assumptions 1–3 (v_r > 0)",
        method="minimise μ − V_p over the level set V = μ (concave in S12², so at an end point), "
-              "take v_r → 0", expect="holds if", order=39.6)
+              "take v_r → 0", order=39.6)
 def check_theorem1(*, vp: sp.Expr | None = None) -> Finding:
     """Whether the invariance argument needs more than v_r > 0.
 
@@ -395,7 +394,7 @@ def check_theorem1(*, vp: sp.Expr | None = None) -> Finding:
                         "error bound ε/ζ; (ii) smaller σ_j decreases ε and reduces ε/ζ",
        method="ζ's min (eq39-zeta) contains 1 and σ_jγ_j/2; differentiate ε/ζ with respect to σ_j "
               "where σ_jγ_j/2 is the smallest entry (the case of the Section IV gains)",
-       expect="refuted", order=39.7)
+       order=39.7)
 def check_remark5(*, binding: int = 4) -> Finding:
     """Remark 5's tuning advice against ε and ζ of (39).
 

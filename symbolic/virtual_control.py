@@ -124,7 +124,7 @@ def _sinc_as_ratio(expr: sp.Expr) -> sp.Expr:
                             "dsclab's closed form sinc(S13/2)(cos(S13/2) + a sin(S13/2))/√(1+a²), "
                             "a = k1 S12 v_r, including S13 = 0",
        method="integrate symbolically (both branches of the Piecewise), expand_trig and cancel",
-       expect="holds", order=14.1)
+       order=14.1)
 def check_eq14_alpha2(*, closed_form: sp.Expr | None = None) -> Finding:
     """The closed form of α2 used by every numeric back end, against (14).
 
@@ -150,7 +150,7 @@ def check_eq14_alpha2(*, closed_form: sp.Expr | None = None) -> Finding:
 @check("eq36-sin", claim="sin S̄13 = −sin(arctan(k1 S12 v_r)) + S13 α2, the identity the proof "
                          "of (36) starts from", method="S̄13 = S13 − arctan(k1 S12 v_r) from (12), "
                                                        "α2 in closed form; expand_trig and cancel",
-       expect="holds", order=35.9)
+       order=35.9)
 def check_eq36_sin(*, rhs: sp.Expr | None = None) -> Finding:
     """The sine identity used for (36).
 
@@ -180,8 +180,7 @@ def _positive(expr: sp.Expr) -> bool:
        method="solve the denominator for S11; its sign on each side of the zero is proved by "
               "substituting S11 = zero ± t (t > 0), and the side that holds S11 = 0 is the "
               "condition; candidate sufficient conditions are kept only when proved the same "
-              "way", expect="holds if",
-       order=14.2)
+              "way", order=14.2)
 def check_eq14_h2(*, gain: sp.Expr | None = None) -> Finding:
     """Where the denominator of h2 vanishes.
 
@@ -253,7 +252,7 @@ REMARK4_PSI = k1 * k2 * k3 * sp.Abs(S11)
                         "(14) is well defined, and Ω1 ⊂ Ψ ⊂ Ω",
        method="evaluate Ψ's defining quantity on the zero set of h2's denominator; search "
               "(seeded random + local minimisation) for a zero of the denominator inside Ψ",
-       expect="refuted", order=39.4)
+       order=39.4)
 def check_remark4(*, psi: sp.Expr | None = None) -> Finding:
     """Remark 4 against the zero set of h2's denominator.
 
