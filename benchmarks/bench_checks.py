@@ -10,7 +10,10 @@ Run from a clean clone::
 1. **Full registry, cold.** ``dsclab check --format json`` is run in ``--runs`` fresh
    Python processes (nothing cached: every SymPy derivation is redone). The script
    prints the median wall time of the whole command, the median time of each check
-   (from the JSON), and the ratio to the 60 s target on a 2-core machine.
+   (from the JSON), the time spent comparing the results with the reviewed expected
+   file (``symbolic/expected.toml``: symbolic equivalence of conditions and corrected
+   forms, counterexamples re-evaluated), and the ratio to the 60 s target on a 2-core
+   machine.
 2. **Staged simplifier vs ``sympy.simplify``.** Identity checks prove ``lhs − rhs = 0``
    with :func:`dsclab.symbolic.checking.is_zero`, which tries ``expand``, ``cancel``,
    ``expand_trig`` and ``trigsimp`` before ``simplify``. The alternative a SymPy user
@@ -30,8 +33,8 @@ import time
 TARGET_S = 60.0
 
 
-def cold_runs(n: int) -> tuple[list[float], dict[str, list[float]]]:
-    totals, per = [], {}
+def cold_runs(n: int) -> tuple[list[float], dict[str, list[float]], list[float]]:
+    totals, per, comparing = [], {}, []
     for _ in range(n):
         t0 = time.perf_counter()
         out = subprocess.run([sys.executable, "-m", "dsclab.verify.cli", "check", "--format", "json",
@@ -39,9 +42,11 @@ def cold_runs(n: int) -> tuple[list[float], dict[str, list[float]]]:
         totals.append(time.perf_counter() - t0)
         if out.returncode not in (0, 1):
             sys.exit(f"dsclab check failed: {out.stderr}")
-        for c in json.loads(out.stdout)["checks"]:
+        data = json.loads(out.stdout)
+        comparing.append(float(data.get("compare_seconds", 0.0)))
+        for c in data["checks"]:
             per.setdefault(c["id"], []).append(c["seconds"])
-    return totals, per
+    return totals, per, comparing
 
 
 def simplifier_comparison(reps: int) -> list[tuple[str, float, float]]:
@@ -77,7 +82,7 @@ def main() -> None:
     ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
     args = ap.parse_args()
 
-    totals, per = cold_runs(args.runs)
+    totals, per, comparing = cold_runs(args.runs)
     total = statistics.median(totals)
     print(f"dsclab check, {len(per)} checks, {args.runs} fresh processes")
     print(f"{'check':<18} {'median s':>9}")
@@ -86,6 +91,8 @@ def main() -> None:
     inside = sum(statistics.median(ts) for ts in per.values())
     print(f"\ntotal wall time (median, incl. interpreter start and imports): {total:.2f} s; "
           f"sum of check times {inside:.2f} s")
+    print(f"comparison with the expected file (all checks, median): "
+          f"{statistics.median(comparing):.2f} s")
     print(f"target {TARGET_S:.0f} s on a 2-core machine: {total / TARGET_S:.2f} of the budget "
           f"({'met' if total < TARGET_S else 'NOT met'})")
 
@@ -98,6 +105,7 @@ def main() -> None:
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump({"total_median_s": total, "totals_s": totals,
+                       "compare_median_s": statistics.median(comparing),
                        "per_check_median_s": {k: statistics.median(v) for k, v in per.items()},
                        "simplifier": [{"check": c, "staged_s": a, "simplify_s": b}
                                       for c, a, b in rows]}, fh, indent=2)

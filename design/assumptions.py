@@ -83,7 +83,8 @@ def check_assumption3(*, schedule: Schedule | None = None) -> Finding:
         f"v_r reaches {vmin:g} at t = {', '.join(f'{x:g}' for x in where)} s (e.g. 0.25(1 − "
         "cos(2π·15/15)) = 0 at t = 15 s); z_r is bounded. The proof needs more than v_r > 0: a "
         "uniform bound v_r ≥ v_min > 0 (theorem1), and bounded v̇_r, v̈_r, ω̇_r (eq32-Xi1)",
-        counterexample={"t": t_bad, "v_r": v, "omega_r": w, "vdot_r": vd})
+        counterexample={"t": t_bad, "v_r": v, "omega_r": w, "vdot_r": vd},
+        refutes=lambda point: float(point["v_r"]) <= 0.0)
 
 
 @check("assumption1", claim="Assumption 1 holds for the Section IV disturbance: |τ_di| ≤ d_mi "
@@ -120,4 +121,11 @@ def check_assumption1(*, disturbance: Disturbance | None = None,
         f"largest |τ_d| is {abs(tau[i, k]):.3f} at t = {grid[k]:.3f} s. The proof's a3 = ‖W1‖² "
         "(eq19-bound) does not bound ‖W1(t)‖² then",
         counterexample={"t": float(grid[k]), f"tau_d{i + 1}": float(tau[i, k]),
-                        f"d_m{i + 1}": float(d_m[i]), "P_exceed": p[0]})
+                        f"d_m{i + 1}": float(d_m[i]), "P_exceed": p[0]},
+        refutes=_exceeds)
+
+
+def _exceeds(point) -> bool:
+    """Whether a point (names → values) has some |τ_di| > d_mi."""
+    return any(abs(float(point[f"tau_d{j}"])) > float(point[f"d_m{j}"])
+               for j in (1, 2) if f"tau_d{j}" in point and f"d_m{j}" in point)

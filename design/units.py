@@ -166,8 +166,13 @@ def _dim(expr: sp.Expr, env: dict, constraints: list) -> sp.Matrix:
     return sp.zeros(4, 1)
 
 
-@functools.cache
-def _inferred() -> tuple[dict, int]:
+Equations = tuple[tuple[str, sp.Expr, sp.Expr], ...]
+
+
+@functools.lru_cache(maxsize=8)
+def _inferred(equations: Equations | None = None) -> tuple[dict, int, tuple[str, ...]]:
+    """(dimensions of the parameters the equations fix, constraint count, names left free)."""
+    equations = tuple(_equations()) if equations is None else equations
     known = {x: u.length for x in s.X1[:2]} | {s.X1[2]: u.Dimension(1), s.t: u.time}
     known |= {x: 1 / u.time for x in s.X2} | {x: u.current for x in s.X3}
     known |= {x: u.voltage for x in s.U}
@@ -180,19 +185,23 @@ def _inferred() -> tuple[dict, int]:
             env[p] = sp.Matrix(sp.symbols(f"e_{p.name}_:4"))
             unknowns += list(env[p])
     constraints = []
-    for _, lhs, rhs in _equations():
+    for _, lhs, rhs in equations:
         constraints += list(_dim(lhs, env, constraints) - _dim(rhs, env, constraints))
     solutions = sp.linsolve(constraints, unknowns)
-    sol = dict(zip(unknowns, next(iter(solutions)))) if solutions else {}
-    if not sol or any(e.free_symbols for e in sol.values()):
-        raise ValueError(f"(1), (2), (5), Assumption 1 fix no unique dimensions: {solutions}")
-    dims = {}
+    if not solutions:
+        raise ValueError("(1), (2), (5), Assumption 1 are not dimensionally homogeneous for "
+                         "any dimensions of the parameters")
+    sol = dict(zip(unknowns, next(iter(solutions))))
+    dims, free = {}, []
     for name, syms in _GROUPS.items():
-        vecs = {tuple(int(e) for e in env[p].xreplace(sol)) for p in syms}
+        vecs = {tuple(env[p].xreplace(sol)) for p in syms}
+        if any(e.free_symbols for v in vecs for e in v):   # a parameter the model leaves open
+            free.append(name)
+            continue
         if len(vecs) != 1:
             raise ValueError(f"{name}: the wheels disagree: {vecs}")
-        dims[name] = u.Dimension(sp.Mul(*(b.name**k for b, k in zip(BASE, vecs.pop()))))
-    return dims, len(set(constraints) - {0})
+        dims[name] = u.Dimension(sp.Mul(*(b.name**int(k) for b, k in zip(BASE, vecs.pop()))))
+    return dims, len(set(constraints) - {0}), tuple(free)
 
 
 def inferred_dimensions() -> dict[str, u.Dimension]:
@@ -204,7 +213,10 @@ def inferred_dimensions() -> dict[str, u.Dimension]:
     >>> dimension_text(dims['k_t']), dimension_text(dims['n'])
     ('M L² T⁻² I⁻¹', '1')
     """
-    return dict(_inferred()[0])
+    dims, _, free = _inferred()
+    if free:
+        raise ValueError(f"(1), (2), (5), Assumption 1 do not fix the dimensions of {free}")
+    return dict(dims)
 
 
 @check("section4-units",
@@ -213,28 +225,35 @@ def inferred_dimensions() -> dict[str, u.Dimension]:
        method="dimensional analysis: dimensions inferred from (1), (2), (5) and Assumption 1 "
               "by homogeneity, compared with sympy.physics.units of the printed units",
        order=40.0)
-def check_section4_units(*, printed: Mapping[str, tuple] = PRINTED) -> Finding:
+def check_section4_units(*, printed: Mapping[str, tuple] = PRINTED,
+                         equations: Equations | None = None) -> Finding:
     """Compare the printed units of Section IV with the inferred dimensions.
 
     Parameters
     ----------
     printed
         name → (value, unit text, SymPy unit), for every name of :func:`inferred_dimensions`.
+    equations
+        (label, lhs, rhs) of the model whose homogeneity fixes the dimensions (default:
+        (1), (2), (5) and Assumption 1).  A parameter they do not fix (one that drops out)
+        is reported as undetermined, not compared.
 
     Examples
     --------
     >>> check_section4_units(printed=CORRECTED).verdict.value
     'holds'
     """
-    dims, n_constraints = _inferred()
-    if set(printed) != set(dims):
-        raise ValueError(f"printed table must name exactly {sorted(dims)}")
+    dims, n_constraints, free = _inferred(None if equations is None else tuple(equations))
+    if set(printed) != set(_GROUPS):
+        raise ValueError(f"printed table must name exactly {sorted(_GROUPS)}")
     shown = {n: unit_dimension(printed[n][2]) for n in dims}
     bad = [n for n in dims if exponents(shown[n]) != exponents(dims[n])]
     good = ", ".join(f"{n} '{printed[n][1] or 1}'" for n in dims if n not in bad)
     evidence = (f"the dimensions of {len(dims)} parameters follow from {n_constraints} "
                 "homogeneity constraints of (1), (2), (5), Assumption 1 (seed: N dimensionless)"
-                f"; {len(dims) - len(bad)} printed units agree ({good}; radians count as 1)")
+                + (f"; {', '.join(free)} not fixed by the equations (they drop out): their "
+                   "printed units are not compared" if free else "")
+                + f"; {len(dims) - len(bad)} printed units agree ({good}; radians count as 1)")
     if not bad:
         return Finding(Verdict.HOLDS, evidence)
 
@@ -244,7 +263,14 @@ def check_section4_units(*, printed: Mapping[str, tuple] = PRINTED) -> Finding:
     wrong = "; ".join(f"{n} printed '{printed[n][1]}' ({dimension_text(shown[n])}), needs "
                       f"{dimension_text(dims[n])}" for n in bad)
     return Finding(Verdict.MISPRINT, f"{evidence}; {len(bad)} do not: {wrong}",
-                   corrected="; ".join(fix(n) for n in bad))
+                   corrected="; ".join(fix(n) for n in bad),
+                   corrected_expr=sp.And(*[sp.Eq(sp.Symbol(f"dim_{n}"), _dim_expr(dims[n]))
+                                           for n in bad]))
+
+
+def _dim_expr(dim) -> sp.Expr:
+    """A dimension as a product of the base symbols M, L, T, I (for corrected_expr)."""
+    return sp.Mul(*(sp.Symbol(b) ** k for b, k in zip("MLTI", exponents(dim))))
 
 
 @functools.cache
@@ -312,8 +338,14 @@ def check_section4_kt(*, kt_unit: tuple[str, sp.Expr] = PRINTED["k_t"][1:]) -> F
                 f"gives u = {u_si:.4g} V; Fig. 3(a) at t = 60 s: {fig:g} ± {tol:g} V")
     if abs(u_read - fig) <= tol:
         return Finding(Verdict.HOLDS, evidence)
+
+    def refutes(point) -> bool:            # the voltage as read misses Fig. 3(a)
+        return abs(float(point["u_as_read"]) - float(point["u_fig3a"])) > tol
     if abs(u_si - fig) <= tol:
-        return Finding(Verdict.MISPRINT, evidence, counterexample=numbers,
-                       corrected=f"K_T = diag[{kt:g}, {kt:g}] N·m/A")
+        return Finding(Verdict.MISPRINT, evidence + " (the operating point of the paper's own "
+                       "run: in range)", counterexample=numbers,
+                       corrected=f"K_T = diag[{kt:g}, {kt:g}] N·m/A",
+                       corrected_expr=sp.Eq(s.k_t1, sp.Float(kt) * _KT_SI[1]),
+                       refutes=refutes)
     return Finding(Verdict.REFUTED, evidence + "; neither reading matches",
-                   counterexample=numbers)
+                   counterexample=numbers, refutes=refutes)

@@ -3,8 +3,10 @@
 A *check* is a small function named after the claim it checks
 (``check_eq36`` for (36), ``check_remark4`` for Remark 4), living in the
 module of the thing it checks.  It is registered with :func:`check`, which
-records its id, the claim in words, the method and the verdict the project
-expects, and returns a :class:`Finding`:
+records its id, the claim in words and the method, and returns a
+:class:`Finding` (what the project expects of it — verdict, condition,
+corrected form, counterexample — is recorded in ``symbolic/expected.toml``,
+:mod:`dsclab.symbolic.expected`):
 
 - ``holds`` — proved symbolically (an identity reduced to 0, or an inequality
   whose slack is written as a sum of manifestly non-negative terms);
@@ -34,7 +36,7 @@ from __future__ import annotations
 import enum
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -42,8 +44,9 @@ import sympy as sp
 
 __all__ = [
     "Verdict", "Finding", "CheckSpec", "CheckResult", "REGISTRY", "check", "run_check",
+    "execute_check",
     "is_zero", "identity", "matrix_identity", "nonnegative_certificate", "inequality",
-    "sample_point",
+    "sample_point", "differs_at",
     "evaluate", "fmt",
 ]
 
@@ -131,7 +134,12 @@ class CheckSpec:
 
 @dataclass(frozen=True)
 class CheckResult:
-    """A finding with its registry data and the time it took.
+    """A finding with its registry data, the time it took and its differences from the record.
+
+    ``differences`` is what :func:`~dsclab.symbolic.expected.compare` found
+    against the check's record in ``symbolic/expected.toml`` (:func:`run_check`
+    fills it); ``None`` for a result built by hand and never compared, in
+    which case :attr:`as_expected` falls back to the verdict alone.
 
     Examples
     --------
@@ -144,28 +152,52 @@ class CheckResult:
     claim: str
     method: str
     verdict: Verdict
-    expect: Verdict
+    expect: Verdict | None
     evidence: str
     condition: str | None = None
     counterexample: Mapping[str, float] | None = None
     corrected: str | None = None
     seconds: float = 0.0
+    condition_expr: sp.Basic | None = None
+    corrected_expr: sp.Basic | None = None
+    refutes: Callable[[Mapping[str, float]], bool] | None = field(default=None, compare=False,
+                                                                  repr=False)
+    differences: tuple | None = None
 
     @property
     def as_expected(self) -> bool:
-        """Whether the verdict is the one recorded in the registry."""
-        return self.verdict == self.expect
+        """Whether the result matches its record: no differences (verdict, condition,
+        corrected form, counterexample)."""
+        if self.differences is None:
+            return self.verdict == self.expect
+        return not self.differences
+
+    def compared(self, expected) -> "CheckResult":
+        """This result with ``expect`` and ``differences`` taken from the record
+        ``expected`` (an :class:`~dsclab.symbolic.expected.Expected`, or None when
+        the check has no record)."""
+        from .expected import compare   # expected.py imports this module
+        return replace(self, expect=None if expected is None else expected.verdict,
+                       differences=compare(expected, self))
 
     def to_dict(self) -> dict:
         """JSON-ready dict: id, claim, method, verdict, expected, condition,
-        counterexample, corrected, evidence, seconds."""
+        condition_formula, counterexample, corrected, corrected_formula, evidence,
+        seconds, differences (a list of ``{field, expected, got, note}``)."""
         return {
             "id": self.id, "claim": self.claim, "method": self.method,
-            "verdict": self.verdict.value, "expected": self.expect.value,
+            "verdict": self.verdict.value,
+            "expected": None if self.expect is None else self.expect.value,
             "condition": self.condition,
+            "condition_formula": None if self.condition_expr is None
+            else sp.sstr(self.condition_expr).replace("\n", ""),
             "counterexample": None if self.counterexample is None else dict(self.counterexample),
-            "corrected": self.corrected, "evidence": self.evidence,
+            "corrected": self.corrected,
+            "corrected_formula": None if self.corrected_expr is None
+            else sp.sstr(self.corrected_expr).replace("\n", ""),
+            "evidence": self.evidence,
             "seconds": round(self.seconds, 4),
+            "differences": [d.to_dict() for d in self.differences or ()],
         }
 
 
@@ -211,15 +243,15 @@ def check(id: str, *, claim: str, method: str, order: float):
     return register
 
 
-def run_check(spec: CheckSpec, **overrides) -> CheckResult:
-    """Run one check (with optional keyword overrides of what it checks), timed.
+def execute_check(spec: CheckSpec, **overrides) -> CheckResult:
+    """Run one check, timed, without comparing it with its record (``differences`` None).
 
     A check that raises gets the verdict ``error`` with the exception as evidence.
 
     Examples
     --------
     >>> spec = CheckSpec('z', 'claim', 'm', 0, lambda: 1 / 0)
-    >>> run_check(spec).verdict.value
+    >>> execute_check(spec).verdict.value
     'error'
     """
     t0 = time.perf_counter()
@@ -230,9 +262,28 @@ def run_check(spec: CheckSpec, **overrides) -> CheckResult:
         finding = Finding(Verdict.ERROR,
                           f"{type(exc).__name__}: {exc} (at {tb.name}, line {tb.lineno})")
     seconds = time.perf_counter() - t0
-    return CheckResult(spec.id, spec.claim, spec.method, finding.verdict, spec.expect,
+    return CheckResult(spec.id, spec.claim, spec.method, finding.verdict, None,
                        finding.evidence, finding.condition, finding.counterexample,
-                       finding.corrected, seconds)
+                       finding.corrected, seconds, finding.condition_expr,
+                       finding.corrected_expr, finding.refutes)
+
+
+def run_check(spec: CheckSpec, **overrides) -> CheckResult:
+    """Run one check (with optional keyword overrides of what it checks), timed, and
+    compare it with its record in ``symbolic/expected.toml``.
+
+    A check that raises gets the verdict ``error`` with the exception as evidence;
+    a check without a record gets the difference ``record``.
+
+    Examples
+    --------
+    >>> spec = CheckSpec('z', 'claim', 'm', 0, lambda: 1 / 0)
+    >>> r = run_check(spec)
+    >>> r.verdict.value, [d.field for d in r.differences]
+    ('error', ['record'])
+    """
+    from .expected import expected_for   # expected.py imports this module
+    return execute_check(spec, **overrides).compared(expected_for(spec.id))
 
 
 # --------------------------------------------------------------------------
@@ -337,6 +388,38 @@ def _numeric_identity(diff: sp.Expr, scale: sp.Expr, *, trials: int, seed: int,
     return None, worst, n
 
 
+def _pointwise(exprs: Sequence[sp.Expr], test: Callable[..., bool]
+               ) -> Callable[[Mapping[str, float]], bool]:
+    """``point → bool``: ``test(*values of exprs)`` at a point given as symbol name → value;
+    False when the point lacks a symbol or the expressions cannot be evaluated there."""
+    syms = sorted(set().union(*(sp.sympify(e).free_symbols for e in exprs)),
+                  key=lambda s: s.name)
+    compiled = []
+
+    def refutes(point: Mapping[str, float]) -> bool:
+        try:
+            args = [float(point[s.name]) for s in syms]
+            if not compiled:
+                compiled.append(sp.lambdify(syms, list(exprs), modules="mpmath"))
+            vals = [complex(v) for v in compiled[0](*args)]
+            return all(np.isfinite(v) for v in vals) and bool(test(*vals))
+        except Exception:  # noqa: BLE001 - a point the claim cannot be evaluated at
+            return False
+
+    return refutes
+
+
+def _identity_refutes(diff: sp.Expr, scale: sp.Expr, rtol: float):
+    """|diff| > rtol·max(|scale|, 1) at the point."""
+    return _pointwise([diff, scale], lambda d, s: abs(d) / max(abs(s), 1.0) > rtol)
+
+
+def _slack_refutes(expr: sp.Expr, atol: float):
+    """A real slack < −atol at the point."""
+    return _pointwise([expr], lambda v: abs(v.imag) <= 1e-12 * max(1.0, abs(v.real))
+                      and v.real < -atol)
+
+
 def identity(lhs, rhs, *, trials: int = 200, seed: int = 0, rtol: float = 1e-9,
              sampler=None, what: str = "lhs − rhs") -> Finding:
     """Check ``lhs == rhs``: symbolically, else by seeded random trials.
@@ -344,33 +427,40 @@ def identity(lhs, rhs, *, trials: int = 200, seed: int = 0, rtol: float = 1e-9,
     Returns ``holds`` when :func:`is_zero` reduces the difference to 0;
     ``refuted`` with the first random point where the relative difference
     exceeds ``rtol``; ``numeric only`` (N trials, worst margin) otherwise.
+    The finding's ``refutes`` applies the same test, ``|lhs − rhs| > rtol ·
+    max(|lhs| + |rhs|, 1)``, at a point given as symbol name → value (False when
+    the point lacks a symbol or the expressions cannot be evaluated there).
 
     Examples
     --------
     >>> x = sp.Symbol('x', positive=True)
     >>> identity(sp.sqrt(x**2), x).verdict.value
     'holds'
+    >>> f = identity(sp.sin(2*x), 2*sp.sin(x))
+    >>> f.refutes(f.counterexample), f.refutes({'x': 0.0}), f.refutes({})
+    (True, False, False)
     """
     diff = sp.sympify(lhs) - sp.sympify(rhs)
     scale = sp.Abs(sp.sympify(lhs)) + sp.Abs(sp.sympify(rhs))
+    refutes = _identity_refutes(diff, scale, rtol)
     if diff != 0 and diff.free_symbols:   # cheap screen: a false identity fails at once
         cex, worst, _ = _numeric_identity(diff, scale, trials=4, seed=seed, rtol=rtol,
                                           sampler=sampler)
         if cex is not None:
             return Finding(Verdict.REFUTED,
                            f"{what} does not vanish: relative difference {worst:.3g} at the "
-                           f"counterexample (seed {seed})", counterexample=cex)
+                           f"counterexample (seed {seed})", counterexample=cex, refutes=refutes)
     if is_zero(diff):
-        return Finding(Verdict.HOLDS, f"{what} simplifies to 0")
+        return Finding(Verdict.HOLDS, f"{what} simplifies to 0", refutes=refutes)
     cex, worst, n = _numeric_identity(diff, scale, trials=trials, seed=seed, rtol=rtol,
                                       sampler=sampler)
     if cex is not None:
         return Finding(Verdict.REFUTED,
                        f"{what} does not vanish: relative difference {worst:.3g} at the "
-                       f"counterexample (seed {seed})", counterexample=cex)
+                       f"counterexample (seed {seed})", counterexample=cex, refutes=refutes)
     return Finding(Verdict.NUMERIC_ONLY,
                    f"no symbolic proof; {n} seeded random trials (seed {seed}), worst "
-                   f"relative difference {worst:.3g} ≤ {rtol:g}")
+                   f"relative difference {worst:.3g} ≤ {rtol:g}", refutes=refutes)
 
 
 def matrix_identity(lhs: sp.Matrix, rhs: sp.Matrix, **options) -> Finding:
@@ -384,19 +474,50 @@ def matrix_identity(lhs: sp.Matrix, rhs: sp.Matrix, **options) -> Finding:
     """
     lhs, rhs = sp.Matrix(lhs), sp.Matrix(rhs)
     if lhs.shape != rhs.shape:
-        return Finding(Verdict.REFUTED, f"shapes differ: {lhs.shape} vs {rhs.shape}")
-    weakest = None
+        return Finding(Verdict.REFUTED, f"shapes differ: {lhs.shape} vs {rhs.shape}",
+                       refutes=lambda point: True)
+    weakest, refutes = None, _any_entry(lhs, rhs, options.get("rtol", 1e-9))
     for idx in range(len(lhs)):
         i, j = divmod(idx, lhs.shape[1])
         f = identity(lhs[idx], rhs[idx], what=f"entry ({i + 1},{j + 1}) of lhs − rhs", **options)
         if f.verdict == Verdict.REFUTED:
-            return f
+            return replace(f, refutes=refutes)
         if f.verdict == Verdict.NUMERIC_ONLY:
             weakest = f
     if weakest is not None:
-        return weakest
+        return replace(weakest, refutes=refutes)
     return Finding(Verdict.HOLDS, f"every entry of lhs − rhs ({lhs.shape[0]}×{lhs.shape[1]}) "
-                                  "simplifies to 0")
+                                  "simplifies to 0", refutes=refutes)
+
+
+def differs_at(lhs, rhs, *, rtol: float = 1e-9) -> Callable[[Mapping[str, float]], bool]:
+    """A ``refutes`` for the claim ``lhs = rhs`` (expressions or matrices of one shape).
+
+    The point maps symbol names to numbers; it refutes the claim when some entry of
+    ``lhs − rhs`` exceeds ``rtol`` relative to ``max(|lhs| + |rhs|, 1)`` there (the test
+    of :func:`identity`).  An entry the point does not determine does not refute.
+
+    Examples
+    --------
+    >>> x = sp.Symbol('x')
+    >>> f = differs_at(2 * x, x + x + sp.Integer(1) / 10**12)
+    >>> f({'x': 1.5}), differs_at(2 * x, 3 * x)({'x': 1.0}), differs_at(2 * x, 3 * x)({})
+    (False, True, False)
+    """
+    lhs = lhs if isinstance(lhs, sp.MatrixBase) else sp.Matrix([lhs])
+    rhs = rhs if isinstance(rhs, sp.MatrixBase) else sp.Matrix([rhs])
+    if lhs.shape != rhs.shape:
+        return lambda point: True
+    return _any_entry(lhs, rhs, rtol)
+
+
+def _any_entry(lhs: sp.Matrix, rhs: sp.Matrix, rtol: float
+               ) -> Callable[[Mapping[str, float]], bool]:
+    """``point → bool``: some entry of lhs − rhs is refuted there (the identity's test)."""
+    entries = [_identity_refutes(sp.sympify(a) - sp.sympify(b),
+                                 sp.Abs(sp.sympify(a)) + sp.Abs(sp.sympify(b)), rtol)
+               for a, b in zip(lhs, rhs)]
+    return lambda point: any(entry(point) for entry in entries)
 
 
 def nonnegative_certificate(slack: sp.Expr, terms: Sequence[sp.Expr], *,
@@ -455,15 +576,22 @@ def inequality(slack: sp.Expr, *, certificate: Sequence[sp.Expr] | None = None,
        ``numeric_subs`` replaces dependent symbols (a norm by its square root
        formula) before the numeric stage.
 
+    The finding's ``refutes`` says whether a point (symbol name → value) has
+    slack < −atol (False when the point lacks a symbol or the slack cannot be
+    evaluated there).
+
     Examples
     --------
     >>> a, b = sp.symbols('a b', real=True)
     >>> inequality(a**2 + b**2 - 2*a*b, certificate=[(a - b)**2]).verdict.value
     'holds'
-    >>> inequality(a**2 - a*b).verdict.value
-    'refuted'
+    >>> f = inequality(a**2 - a*b)
+    >>> f.verdict.value, f.refutes(f.counterexample), f.refutes({'a': 1.0, 'b': 0.0})
+    ('refuted', True, False)
     """
     slack = sp.sympify(slack)
+    expr = slack.subs(numeric_subs) if numeric_subs else slack
+    refutes = _slack_refutes(expr, atol)
     why = ""
     if certificate is not None:
         rest = sp.expand(slack - sp.Add(*certificate))
@@ -477,17 +605,17 @@ def inequality(slack: sp.Expr, *, certificate: Sequence[sp.Expr] | None = None,
                            f"non-negative terms ({shown}{'; …' if len(certificate) > 3 else ''})"
                            + (" modulo " + ", ".join(f"{fmt(k)} = {fmt(v)}"
                                                      for k, v in relations.items())
-                              if relations else ""))
+                              if relations else ""), refutes=refutes)
         why = ("certificate rejected: " + (f"{what} − Σ terms = {fmt(rest)}" if not is_zero(rest)
                                            else f"term {fmt(bad[0])} not manifestly ≥ 0") + "; ")
-    expr = slack.subs(numeric_subs) if numeric_subs else slack
     syms = sorted(expr.free_symbols, key=lambda s: s.name)
     if not syms:                                   # a constant: its sign decides
         val = float(expr)
         if val >= -atol:
-            return Finding(Verdict.HOLDS, why + f"{what} is the constant {fmt(expr)} ≥ 0")
+            return Finding(Verdict.HOLDS, why + f"{what} is the constant {fmt(expr)} ≥ 0",
+                           refutes=refutes)
         return Finding(Verdict.REFUTED, why + f"{what} is the constant {fmt(expr)} < 0",
-                       counterexample={})
+                       counterexample={}, refutes=refutes)
     f = sp.lambdify(syms, expr, modules="numpy")
     bounds = [_domain(s, box) for s in syms]
     rng = np.random.default_rng(seed)
@@ -514,7 +642,7 @@ def inequality(slack: sp.Expr, *, certificate: Sequence[sp.Expr] | None = None,
         cex = {s.name: float(v) for s, v in zip(syms, best_x)}
         return Finding(Verdict.REFUTED, why + f"{what} = {best_v:.4g} < 0 at the counterexample "
                        f"({n} seeded trials and local minimisations, seed {seed})",
-                       counterexample=cex)
+                       counterexample=cex, refutes=refutes)
     return Finding(Verdict.NUMERIC_ONLY, why + f"no symbolic certificate; {trials} seeded random "
                    f"trials + {n - trials} local minimisations (seed {seed}): smallest {what} "
-                   f"{best_v:.3g} ≥ −{atol:g}")
+                   f"{best_v:.3g} ≥ −{atol:g}", refutes=refutes)

@@ -9,14 +9,17 @@ Sbar13 + atan(S12*k1*v_r)
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import sympy as sp
 
 from .checking import Finding, check, identity, matrix_identity
-from .kinematics import eq6_kinematics
-from .reference import eq9_reference
 from .signals import S11, S12, Sb13
-from .symbols import (R, k1, omega_r, r, theta_r, v_r, vdot_r, x11, x12, x13,
-                      x21, x22, x2f1, x2f2, x31, x32, x3f1, x3f2, x_r, y_r)
+from .symbols import (R, k1, omega_r, r, theta_r, v_r, vdot_r, x2f1, x2f2, x3f1, x3f2, x11, x12,
+                      x13, x21, x22, x31, x32, x_r, y_r)
+
+if TYPE_CHECKING:   # closed_loop imports the chain, which imports this module
+    from .closed_loop import Chain
 
 __all__ = [
     "eq10_error_surface", "eq11_error_dynamics", "eq12_S13", "eq13_alpha1",
@@ -121,48 +124,42 @@ def eq24_S3() -> sp.Matrix:
 
 # --- checks ------------------------------------------------------------------
 
-def _error_surface_inverse() -> dict:
-    """x_r, y_r, θ_r in terms of (S11, S12, S̄13) and x1: the inverse of (10)."""
-    c, s = sp.cos(x13), sp.sin(x13)
-    return {x_r: x11 + c * S11 - s * S12, y_r: x12 + s * S11 + c * S12, theta_r: x13 + Sb13}
-
 
 @check("eq11", claim="(11) is the time derivative of the error surface (10) along the "
                      "kinematics (6) and the reference robot (9)",
-       method="differentiate (10) by the chain rule along (6), (9); express x_r, y_r, θ_r "
-              "through S11, S12, S̄13 (inverse of (10)); expand_trig and cancel",
+       method="differentiate the chain's S11, S12, S̄13 (controller_chain) by the chain rule "
+              "along the plant's x1 rows (plant_rhs) and (9); express x_r, y_r, θ_r through "
+              "S11, S12, S̄13 (surface_inverse); expand_trig and cancel",
        order=11.0)
-def check_eq11(*, printed: sp.Matrix | None = None) -> Finding:
-    """(11) from (10), (6), (9).
+def check_eq11(*, printed: sp.Matrix | None = None, chain: Chain | None = None) -> Finding:
+    """(11) from the chain's (10), the plant's (6) and (9).
+
+    ``chain`` replaces the simulator's chain (``chain_map()``), to test an assembly mistake.
 
     Examples
     --------
     >>> check_eq11().verdict.value
     'holds'
     """
+    # closed_loop imports the chain, which imports this module: imported at call time
+    from .closed_loop import eq11_derived
     printed = eq11_error_dynamics() if printed is None else sp.Matrix(printed)
-    e = eq10_error_surface()
-    rates = dict(zip((x11, x12, x13), eq6_kinematics()))
-    rates.update(zip((x_r, y_r, theta_r), eq9_reference()))
-    derived = sp.Matrix([sum(sp.diff(ei, v) * dv for v, dv in rates.items()) for ei in e])
-    derived = derived.subs(_error_surface_inverse())
+    derived = eq11_derived(chain=chain)
     return matrix_identity(printed, derived)
 
 
 @check("eq13", claim="(13): Ṡ13 with S13 of (12), α1 included, follows from (11)",
-       method="differentiate S̄13 + arctan(k1 S12 v_r) along (11) with v̇_r; cancel the "
-              "rational difference", order=13.0)
-def check_eq13(*, printed: sp.Expr | None = None) -> Finding:
-    """(13) from (12) and (11).
+       method="differentiate the chain's S13 (12) along Ṡ1 derived from the chain and the "
+              "plant (eq11) with v̇_r; cancel the rational difference", order=13.0)
+def check_eq13(*, printed: sp.Expr | None = None, chain: Chain | None = None) -> Finding:
+    """(13) from the chain's (12) and the derived (11).
 
     Examples
     --------
     >>> check_eq13().verdict.value
     'holds'
     """
+    from .closed_loop import eq13_derived
     printed = eq13_S13_dot() if printed is None else printed
-    dyn = eq11_error_dynamics()
-    rates = {S11: dyn[0], S12: dyn[1], Sb13: dyn[2], v_r: vdot_r}
-    s13 = eq12_S13()
-    derived = sum(sp.diff(s13, v) * dv for v, dv in rates.items())
+    derived = eq13_derived(chain=chain)
     return identity(printed, derived, what="(13) − d/dt (12)")

@@ -9,22 +9,30 @@ Examples
 
 from __future__ import annotations
 
-import sympy as sp
+from typing import TYPE_CHECKING
+
+from functools import lru_cache
 
 import numpy as np
+import sympy as sp
 
-from .actuator import L_a, eq8_actuator
+from .actuator import L_a
 from .checking import (Finding, Verdict, check, evaluate, fmt, inequality, is_zero,
-                       matrix_identity, sample_point)
-from .dynamics import eq2_M, eq2_m11, eq2_m12, eq7_dynamics
-from .signals import x2fdot1, x2fdot2, x3fdot1, x3fdot2
+                       matrix_identity)
+from .dynamics import eq2_M, eq2_m11, eq2_m12
+from .section4 import SECTION4_PHYSICAL
+from .sign_conditions import feasibility, implies, physical_M, rearranged, sign_part, solved_for
+from .signals import S21, S22, S31, S32, x2fdot1, x2fdot2, x3fdot1, x3fdot2
 from .symbols import (PHYSICAL, m11, m12, X2, X3, XC, R, d, d11, d22, d_m1, d_m2, k_e1, k_e2,
                       k_t1, k_t2, l_a1, l_a2, m_c, n1, n2, r, r_a1, r_a2, tau_d1,
-                      tau_d2, u1, u2, x21, x22, x31, x32)
+                      tau_d2, u1, u2, x21, x22, x2f1, x2f2, x31, x32, x3f1, x3f2)
+
+if TYPE_CHECKING:   # closed_loop imports the chain, which imports this module
+    from .closed_loop import Chain
 
 __all__ = [
     "eq19_Phi1", "eq19_W1", "eq20_Phi2", "eq20_W2", "W1_of_disturbance", "check_eq18",
-    "check_eq19", "check_eq19_bound", "check_eq25", "check_remark2",
+    "check_eq19", "check_eq19_bound", "check_eq25", "check_remark2", "S2_dot", "S3_dot",
 ]
 
 
@@ -93,9 +101,48 @@ def _gains_matrix() -> sp.Matrix:
     return sp.diag(n1 * k_t1, n2 * k_t2)
 
 
-def _S2_dot() -> sp.Matrix:
-    """Ṡ2 = ẋ2 − ẋ2f along (7), with ẋ2f as the symbols of (19), M's entries as symbols."""
-    return eq7_dynamics(m11=m11, m12=m12) - sp.Matrix([x2fdot1, x2fdot2])
+@lru_cache(maxsize=16)
+def _S2_dot_of(key) -> sp.Matrix:
+    from . import closed_loop as cl    # closed_loop imports the chain, which imports this module
+    chain = cl.resolve_chain(None if key is None else dict(key))
+    rates = cl.closed_loop_rates(chain=chain, control=False, m11=m11, m12=m12)
+    rates = {x21: rates[x21], x22: rates[x22], x2f1: x2fdot1, x2f2: x2fdot2}
+    return cl.total_derivative(sp.Matrix([chain[S21], chain[S22]]), rates)
+
+
+def S2_dot(*, chain: Chain | None = None) -> sp.Matrix:
+    """Ṡ2: d/dt of the chain's S2 (17) along the plant's x2 rows (M's entries as symbols).
+
+    ẋ2 comes from ``plant_rhs(m11=m11, m12=m12)`` (via ``closed_loop_rates``); the filter
+    rate ẋ2f is kept as the chain's rate symbols x2fdot1, x2fdot2, in which Φ1 of (19)
+    is written.
+
+    Examples
+    --------
+    >>> S2_dot()[0].has(x2fdot1), S2_dot()[0].has(m11)
+    (True, True)
+    """
+    return sp.Matrix(_S2_dot_of(None if chain is None else tuple(chain.items())))
+
+
+@lru_cache(maxsize=16)
+def _S3_dot_of(key) -> sp.Matrix:
+    from . import closed_loop as cl
+    chain = cl.resolve_chain(None if key is None else dict(key))
+    rates = cl.closed_loop_rates(chain=chain, control=False)
+    rates = {x31: rates[x31], x32: rates[x32], x3f1: x3fdot1, x3f2: x3fdot2}
+    return cl.total_derivative(sp.Matrix([chain[S31], chain[S32]]), rates)
+
+
+def S3_dot(*, chain: Chain | None = None) -> sp.Matrix:
+    """Ṡ3: d/dt of the chain's S3 (24) along the plant's x3 rows with u symbolic.
+
+    Examples
+    --------
+    >>> S3_dot()[0].has(u1), S3_dot()[0].has(x3fdot1)
+    (True, True)
+    """
+    return sp.Matrix(_S3_dot_of(None if chain is None else tuple(chain.items())))
 
 
 def W1_of_disturbance(**inertia) -> sp.Matrix:
@@ -110,188 +157,86 @@ def W1_of_disturbance(**inertia) -> sp.Matrix:
     return sp.Matrix(list(W[:8]) + [-tau_d1 / (n1 * k_t1), -tau_d2 / (n2 * k_t2)])
 
 
-def _physical_M(expr: sp.Expr) -> sp.Expr:
-    """M's entry symbols m11, m12 replaced by their formulas of (2)."""
-    return sp.sympify(expr).subs({m11: eq2_m11(), m12: eq2_m12()})
-
-
-def _positive_factor(f: sp.Expr) -> bool:
-    """Whether ``f`` is positive by the symbols' assumptions or, for M's entries, by (2)."""
-    if f.is_positive:
-        return True
-    if f.free_symbols & {m11, m12}:
-        return bool(sp.expand(_physical_M(f)).is_positive)
-    return False
-
-
-def sign_part(expr: sp.Expr) -> sp.Expr:
-    """A factor of ``expr`` with the same sign: positive factors dropped, coefficient ±1.
-
-    Factors of the numerator and the denominator that are positive by the
-    symbols' assumptions (or, for m11 ± m12 and the like, by the formulas of (2))
-    are dropped; what is left has the sign of ``expr`` wherever ``expr`` is defined.
-
-    Examples
-    --------
-    >>> sign_part(-2 * d_m2 * m12 / ((m11 - m12) * (m11 + m12)))
-    -m12
-    >>> sign_part(-2 * d_m2 * m11 / ((m11 - m12) * (m11 + m12)))
-    -1
-    """
-    expr = sp.factor(sp.cancel(sp.sympify(expr)))
-    if expr == 0:
-        return sp.Integer(0)
-    sign, keep = 1, []
-    for part in sp.fraction(expr):
-        coeff, rest = part.as_coeff_Mul()
-        if coeff < 0:
-            sign = -sign
-        for f in sp.Mul.make_args(rest):
-            content, f = f.as_content_primitive()   # 2 a − 2 b → 2 (a − b)
-            if content < 0:
-                sign, f = -sign, -f
-            if not _positive_factor(f):
-                keep.append(f)
-    return sign * sp.Mul(*keep)
-
-
-def rearranged(expr: sp.Expr, rel: str) -> str:
-    """``expr rel 0`` written with the negative terms moved to the left: ``neg rel' pos``.
-
-    ``rel`` is ``'≥'`` or ``'>'``; the text reads ``Σ|negative terms| ≤ (<) Σ positive terms``.
-
-    Examples
-    --------
-    >>> from dsclab.symbolic.symbols import I_c
-    >>> rearranged(I_c + d**2 * m_c - R**2 * m_c, '≥')
-    'R**2*m_c ≤ I_c + d**2*m_c'
-    """
-    terms = sp.Add.make_args(sp.expand(expr))
-    neg = sp.factor(-sp.Add(*[t for t in terms if t.as_coeff_Mul()[0] < 0]))
-    pos = sp.factor(sp.Add(*[t for t in terms if t.as_coeff_Mul()[0] > 0]))
-    return f"{fmt(neg)} {'≤' if rel == '≥' else '<'} {fmt(pos)}"
-
-
-def _implies(premise: sp.Expr, claim: sp.Expr) -> bool:
-    """Whether ``premise ≥ 0`` implies ``claim ≥ 0`` (given the symbols' assumptions).
-
-    Proved by solving ``premise = t`` (t ≥ 0) for a symbol it is linear in, with a
-    coefficient of fixed sign, and finding ``claim`` manifestly ≥ 0 after substitution.
-    """
-    t = sp.Dummy("t", nonnegative=True)
-    for s in sorted(premise.free_symbols, key=lambda s: s.name):
-        poly = sp.Poly(sp.expand(premise), s)
-        if poly.degree() != 1 or not sign_part(poly.coeffs()[0]).is_number:
-            continue
-        (value,) = sp.solve(sp.Eq(premise, t), s)
-        if sign_part(claim.subs(s, value)).is_nonnegative:
-            return True
-    return False
-
-
-def _solved_for(cond: sp.Expr) -> str | None:
-    """``cond ≥ 0`` solved for a symbol it is linear in (coefficient of fixed sign), as text."""
-    for s in sorted(cond.free_symbols, key=lambda s: s.name):
-        poly = sp.Poly(sp.expand(cond), s)
-        if poly.degree() != 1:
-            continue
-        a = poly.coeffs()[0]
-        sa = sign_part(a)
-        if not sa.is_number:
-            continue
-        bound = sp.factor(-(sp.expand(cond) - a * s) / a)
-        return f"{s} {'≥' if sa > 0 else '≤'} {fmt(bound)}"
-    return None
-
-
-def feasibility(conditions: list[sp.Expr], *, trials: int = 200, seed: int = 0,
-                strict: bool = False) -> tuple[int, dict | None, dict | None]:
-    """Search for a point where every condition is ≥ 0 (> 0 when ``strict``).
-
-    Seeded random points (positive symbols in [0.2, 3]), then, if none qualifies, bounded
-    local maximisation of the smallest condition from the best 8 points.
-
-    Returns
-    -------
-    n_ok, good, bad
-        How many of the random points satisfy all conditions, a point that does (or None),
-        and the first random point that does not (or None).
-
-    Examples
-    --------
-    >>> n_ok, good, bad = feasibility([-m12, m12 + 1])
-    >>> good is not None and -1 <= good[m12] <= 0
-    True
-    """
-    syms = sorted(set().union(*[c.free_symbols for c in conditions]), key=lambda s: s.name)
-    if not syms:
-        ok = all((float(c) > 0) if strict else (float(c) >= 0) for c in conditions)
-        return int(ok), ({} if ok else None), (None if ok else {})
-    f = sp.lambdify(syms, conditions, modules="numpy")
-    rng = np.random.default_rng(seed)
-
-    def worst(x):
-        with np.errstate(all="ignore"):
-            v = min(float(c) for c in f(*x))
-        return v if np.isfinite(v) else -np.inf
-
-    n_ok, good, bad, scored = 0, None, None, []
-    for _ in range(trials):
-        pt = sample_point(syms, rng)
-        x = [pt[s] for s in syms]
-        w = worst(x)
-        scored.append((w, x))
-        if w > 0 or (w >= 0 and not strict):
-            n_ok += 1
-            good = good or pt
-        elif bad is None:
-            bad = pt
-    if good is None:
-        from scipy.optimize import minimize
-        bounds = [(0.05, 3.0) if s.is_positive else (-3.0, 3.0) for s in syms]
-        for w, x in sorted(scored, key=lambda t: -t[0])[:8]:
-            res = minimize(lambda y: -worst(y), x, method="L-BFGS-B", bounds=bounds,
-                           options={"maxiter": 300})
-            if -res.fun > 0 or (-res.fun >= 0 and not strict):
-                good = {s: float(v) for s, v in zip(syms, res.x)}
-                break
-    return n_ok, good, bad
+def _bound_text(sym, value, bound) -> str:
+    """Where ``sym = value`` lies with respect to Assumption 1's |sym| ≤ bound, in words."""
+    if sp.simplify(value + bound) == 0:
+        return f"{sym} at its lower bound −{bound}"
+    if sp.simplify(value - bound) == 0:
+        return f"{sym} at its upper bound {bound}"
+    return f"{sym} = {fmt(value)}, admissible under Assumption 1 only if |{fmt(value)}| ≤ {bound}"
 
 
 @check("eq19", claim="(18)–(19): (N K_T)⁻¹ M Ṡ2 = Φ1 W1 + x3 exactly, with Φ1, W1 as printed "
-                     "in (19)", method="compute (N K_T)⁻¹ M (ẋ2 − ẋ2f) along (7) and subtract "
+                     "in (19)", method="compute (N K_T)⁻¹ M Ṡ2 with Ṡ2 = d/dt of the chain's S2 "
+                                       "along the plant's x2 rows (plant_rhs) and subtract "
                                        "Φ1 W1 + x3; solve the remainder for τ_d",
        order=19.0)
-def check_eq19(*, Phi1: sp.Matrix | None = None, W1: sp.Matrix | None = None) -> Finding:
+def check_eq19(*, Phi1: sp.Matrix | None = None, W1: sp.Matrix | None = None,
+               chain: Chain | None = None) -> Finding:
     """The factorization behind (18), and what W1's disturbance entries stand for.
+
+    ``chain`` replaces the simulator's chain (``chain_map()``), to test an assembly mistake.
+    The counterexample is the Section IV parameter set with τ_d = 0 (the disturbance's mean).
 
     Examples
     --------
     >>> f = check_eq19()
-    >>> f.verdict.value
-    'holds if'
+    >>> f.verdict.value, f.condition_expr
+    ('holds if', Eq(tau_d1, -d_m1) & Eq(tau_d2, -d_m2))
     """
     Phi1 = eq19_Phi1() if Phi1 is None else Phi1
     W1 = eq19_W1(m11=m11, m12=m12) if W1 is None else W1
-    lhs = _gains_matrix().inv() * eq2_M(m11=m11, m12=m12) * _S2_dot()
-    rest = (lhs - Phi1 * W1 - sp.Matrix([x31, x32])).applyfunc(sp.cancel)
+    lhs = _gains_matrix().inv() * eq2_M(m11=m11, m12=m12) * S2_dot(chain=chain)
+    rhs = Phi1 * W1 + sp.Matrix([x31, x32])
+    rest = (lhs - rhs).applyfunc(sp.cancel)
     if all(is_zero(e) for e in rest):
         return Finding(Verdict.HOLDS, "(N K_T)⁻¹ M Ṡ2 − Φ1 W1 − x3 simplifies to 0")
     sol = sp.solve(list(rest), [tau_d1, tau_d2], dict=True)
-    if sol and not any(v.free_symbols & set(X2 + X3 + (x2fdot1, x2fdot2)) for v in sol[0].values()):
-        exact = matrix_identity(lhs, Phi1 * W1_of_disturbance(m11=m11, m12=m12)
-                                + sp.Matrix([x31, x32]))
-        point = {"tau_d1": 0.0, "tau_d2": 0.0, **{s.name: 1.0 for s in (d_m1, d_m2, n1, n2, k_t1, k_t2)}}
-        return Finding(
-            Verdict.HOLDS_IF,
-            f"remainder (N K_T)⁻¹ M Ṡ2 − Φ1W1 − x3 = {fmt(list(rest))}; with W1's entries 9, 10 "
-            f"read as −τ_di/(n_i k_ti) the identity is exact ({exact.verdict.value}); the "
-            "proof only needs ‖W1(t)‖² ≤ a3 (eq19-bound)",
-            condition=" and ".join(f"{k} = {fmt(v)}" for k, v in sol[0].items())
-            + " (the disturbance at its bound); in general W1's disturbance entries stand for "
-              "−τ_di/(n_i k_ti), which vary with time",
-            counterexample=point)
-    return matrix_identity(lhs, Phi1 * W1 + sp.Matrix([x31, x32]))
+    state = set(X2 + X3 + (x2fdot1, x2fdot2))
+    if not (len(sol) == 1 and set(sol[0]) == {tau_d1, tau_d2}
+            and not any(v.free_symbols & state for v in sol[0].values())):
+        return matrix_identity(lhs, rhs)
+    sol = sol[0]
+    exact = matrix_identity(lhs, Phi1 * W1_of_disturbance(m11=m11, m12=m12)
+                            + sp.Matrix([x31, x32]))
+    cond_expr = sp.And(*[sp.Eq(k, sol[k]) for k in (tau_d1, tau_d2)])
+    where = "; ".join(_bound_text(k, sol[k], b) for k, b in ((tau_d1, d_m1), (tau_d2, d_m2)))
+    general = ("; in general W1's disturbance entries stand for −τ_di/(n_i k_ti), which vary "
+               "with time" if exact.verdict == Verdict.HOLDS else
+               "; W1 with −τ_di/(n_i k_ti) does not make it exact either "
+               f"({exact.verdict.value})")
+    # the counterexample: Section IV parameters, τ_d = 0 (mean of the disturbance), any state
+    point = {**SECTION4_PHYSICAL, "tau_d1": 0.0, "tau_d2": 0.0}
+    rest_names = {x.name: x for e in rest for x in e.free_symbols}
+    values = {rest_names[n]: v for n, v in point.items() if n in rest_names}
+    state_pt = {x: 0.3 for x in rest_names.values() if x not in values}
+    at = [evaluate(physical_M(e), {**values, **state_pt}) for e in rest]
+    refutes = _remainder_refutes(rest)
+    cex = point if refutes(point) else None
+    return Finding(
+        Verdict.HOLDS_IF,
+        f"remainder (N K_T)⁻¹ M Ṡ2 − Φ1W1 − x3 = {fmt(list(rest))} (Ṡ2 from the chain and "
+        f"the plant); with W1's entries 9, 10 read as −τ_di/(n_i k_ti) the identity is "
+        f"{exact.verdict.value}; the proof only needs ‖W1(t)‖² ≤ a3 (eq19-bound). "
+        + (f"Counterexample in the Section IV operating range (paper parameters, τ_d = 0, the "
+           f"disturbance's mean; any state): remainder ({at[0]:.6g}, {at[1]:.6g})"
+           if cex else "No counterexample at the Section IV parameters with τ_d = 0"),
+        condition=" and ".join(f"{k} = {fmt(sol[k])}" for k in (tau_d1, tau_d2))
+        + f" ({where}){general}",
+        condition_expr=cond_expr, counterexample=cex, refutes=refutes)
+
+
+def _remainder_refutes(rest: sp.Matrix):
+    """``point → bool``: whether the state-free remainder of (19) is non-zero at the point."""
+    rest = sp.Matrix([physical_M(e) for e in rest])
+
+    def refutes(point) -> bool:
+        names = {x.name: x for e in rest for x in e.free_symbols}
+        if not set(names) <= set(point):
+            return False
+        vals = [evaluate(e, {names[n]: float(point[n]) for n in names}) for e in rest]
+        return any(abs(v) > 1e-12 for v in vals)
+    return refutes
 
 
 @check("eq18", claim="(18): Ṡ2 ≤ M⁻¹ N K_T (Φ1 W1 + x3) componentwise, for every disturbance "
@@ -301,7 +246,8 @@ def check_eq19(*, Phi1: sp.Matrix | None = None, W1: sp.Matrix | None = None) ->
               "others, and name what is left (refuted when it fails for every sampled parameter "
               "set)",
        order=18.0)
-def check_eq18(*, W1: sp.Matrix | None = None, trials: int = 200, seed: int = 0) -> Finding:
+def check_eq18(*, W1: sp.Matrix | None = None, trials: int = 200, seed: int = 0,
+               chain: Chain | None = None) -> Finding:
     """The componentwise reading of the inequality (18).
 
     M's entries are kept as symbols m11 > 0, m12 during the algebra; the sign
@@ -317,7 +263,7 @@ def check_eq18(*, W1: sp.Matrix | None = None, trials: int = 200, seed: int = 0)
     W1 = eq19_W1(m11=m11, m12=m12) if W1 is None else W1
     M = eq2_M(m11=m11, m12=m12)
     slack = (M.inv() * _gains_matrix() * (eq19_Phi1() * W1 + sp.Matrix([x31, x32]))
-             - _S2_dot()).applyfunc(sp.cancel)
+             - S2_dot(chain=chain)).applyfunc(sp.cancel)
     state = set(X2 + X3 + (x2fdot1, x2fdot2))
     ones = {p.name: 1.0 for p in PHYSICAL}
     found: dict[sp.Expr, tuple[dict, int, sp.Expr]] = {}    # sign condition → (vertex, entry, slack)
@@ -326,15 +272,15 @@ def check_eq18(*, W1: sp.Matrix | None = None, trials: int = 200, seed: int = 0)
             vertex = {tau_d1: s1 * d_m1, tau_d2: s2 * d_m2}
             for i, e in enumerate(slack.subs(vertex).applyfunc(sp.factor)):
                 if e.free_symbols & state:
-                    return inequality(_physical_M(e), what="slack of (18)")
+                    return inequality(physical_M(e), what="slack of (18)")
                 c = sign_part(e)
                 if c.is_nonnegative:
                     continue
                 if c.is_negative:          # negative for every admissible parameter value
-                    extra = sorted(_physical_M(e).free_symbols - set(PHYSICAL), key=str)
+                    extra = sorted(physical_M(e).free_symbols - set(PHYSICAL), key=str)
                     point = {s: 1.0 for s in (*PHYSICAL, *extra)}
                     tau = {"tau_d1": float(s1), "tau_d2": float(s2)}      # d_m = 1
-                    value = evaluate(_physical_M(e), point)
+                    value = evaluate(physical_M(e), point)
                     return Finding(
                         Verdict.REFUTED,
                         f"at the vertex τ_d = ({fmt(vertex[tau_d1])}, {fmt(vertex[tau_d2])}) "
@@ -350,10 +296,10 @@ def check_eq18(*, W1: sp.Matrix | None = None, trials: int = 200, seed: int = 0)
     conditions = list(found)
     dropped: list[sp.Expr] = []
     for c in conditions:                  # drop what the remaining conditions imply
-        if any(_implies(o, c) for o in conditions if o is not c and o not in dropped):
+        if any(implies(o, c) for o in conditions if o is not c and o not in dropped):
             dropped.append(c)
     kept = [c for c in conditions if c not in dropped]
-    physical = [sign_part(sp.expand(_physical_M(c))) for c in kept]
+    physical = [sign_part(sp.expand(physical_M(c))) for c in kept]
     # a parameter set that satisfies every kept condition, or a refutation
     feasible, good, first_bad = feasibility(physical, trials=trials, seed=seed)
 
@@ -363,7 +309,7 @@ def check_eq18(*, W1: sp.Matrix | None = None, trials: int = 200, seed: int = 0)
         cex.update(tau_d1=float(vertex[tau_d1].subs(d_m1, cex["d_m1"])),
                    tau_d2=float(vertex[tau_d2].subs(d_m2, cex["d_m2"])))
         point = {p: cex[p.name] for p in PHYSICAL}
-        return cex, vertex, i, e, evaluate(_physical_M(e), point)
+        return cex, vertex, i, e, evaluate(physical_M(e), point)
     if good is None:
         syms = sorted(set().union(*[c.free_symbols for c in physical]), key=lambda s: s.name)
         k = next(k for k, c in enumerate(physical)
@@ -378,7 +324,24 @@ def check_eq18(*, W1: sp.Matrix | None = None, trials: int = 200, seed: int = 0)
             f"τ_d = ({fmt(vertex[tau_d1])}, {fmt(vertex[tau_d2])}) is {value:.6g} < 0 (any "
             "state)", counterexample=cex)
     cex, where = None, "; no parameter set violating it was found"
-    for k, pc in enumerate(physical):      # a parameter set that violates the condition
+    paper = {p: SECTION4_PHYSICAL[p.name] for p in PHYSICAL}
+    at_paper = [evaluate(pc, paper) for pc in physical]
+    in_range = all(v >= 0 for v in at_paper)
+    where_paper = ("; the Section IV parameters satisfy it (" + ", ".join(
+        f"{fmt(pc)} = {v:.4g}" for pc, v in zip(physical, at_paper)) + "), so no counterexample "
+        "exists at the paper's parameters" if in_range else
+        "; the Section IV parameters violate it")
+    for k, pc in enumerate(physical):      # violated with one Section IV parameter changed
+        near = _near_section4(pc) if in_range else {s: paper[s] for s in pc.free_symbols}
+        if near is not None and evaluate(pc, near) < 0:
+            cex, vertex, i, e, value = _cex(near, k)
+            changed = [f"{n} = {cex[n]:.6g} (paper {SECTION4_PHYSICAL[n]:g})"
+                       for n in SECTION4_PHYSICAL if cex[n] != SECTION4_PHYSICAL[n]]
+            where = (f"{where_paper}; counterexample: the Section IV parameters with "
+                     f"{', '.join(changed) or 'none changed'}: entry {i + 1} of the slack at "
+                     f"τ_d = ({fmt(vertex[tau_d1])}, {fmt(vertex[tau_d2])}) is {value:.6g} < 0")
+            break
+    for k, pc in enumerate(physical if cex is None else ()):   # else any violating point
         f = inequality(pc, what="sign factor")
         if f.counterexample:
             pt = {s: f.counterexample[s.name] for s in pc.free_symbols}
@@ -393,7 +356,7 @@ def check_eq18(*, W1: sp.Matrix | None = None, trials: int = 200, seed: int = 0)
                                                             for x in v) else fmt(list(slack)))
     readings = []
     for c, pc in zip(kept, physical):
-        solved = _solved_for(c)
+        solved = solved_for(c)
         readings.append((f"{solved}: " if solved and c != pc else "") + rearranged(pc, "≥"))
     minv = {sign_part(x) for x in M.inv()} - {sp.Integer(1)}
     no_negative = " — M⁻¹ has no negative entry" if set(kept) == minv else ""
@@ -410,7 +373,39 @@ def check_eq18(*, W1: sp.Matrix | None = None, trials: int = 200, seed: int = 0)
           "(eq19) and ‖W1(t)‖² ≤ a3 (eq19-bound)",
         condition=" and ".join(f"{fmt(c)} ≥ 0" for c in physical)
         + " (i.e. " + "; ".join(readings) + no_negative + ")",
-        counterexample=cex)
+        condition_expr=sp.And(*[sp.Ge(pc, 0) for pc in physical]),
+        counterexample=cex, refutes=_violates(physical))
+
+
+def _violates(conditions: list[sp.Expr]):
+    """``point → bool``: whether a point (names → values) makes some condition negative."""
+    def refutes(point) -> bool:
+        for c in conditions:
+            names = {x.name: x for x in c.free_symbols}
+            if set(names) <= set(point) and evaluate(
+                    c, {names[n]: float(point[n]) for n in names}) < 0:
+                return True
+        return False
+    return refutes
+
+
+def _near_section4(cond: sp.Expr) -> dict | None:
+    """The Section IV parameters with the one parameter changed least (relative) that makes
+    ``cond`` negative: the boundary value of that parameter moved by 10 % past it."""
+    paper = {p: SECTION4_PHYSICAL[p.name] for p in PHYSICAL}
+    best = None
+    for sym in sorted(cond.free_symbols, key=lambda x: x.name):
+        rest = {k: v for k, v in paper.items() if k != sym}
+        for b in sp.solve(sp.nsimplify(cond).subs({k: sp.nsimplify(v) for k, v in rest.items()}),
+                          sym):
+            if not (b.is_real and b > 0):
+                continue
+            for v in (0.9 * float(b), 1.1 * float(b)):
+                if evaluate(cond, {**rest, sym: v}) < 0:
+                    change = abs(v - paper[sym]) / paper[sym]
+                    if best is None or change < best[0]:
+                        best = (change, {**paper, sym: v})
+    return None if best is None else best[1]
 
 
 @check("eq19-bound", claim="a3 = ‖W1‖² bounds ‖W1(t)‖² (W1 with −τ_di/(n_i k_ti)) under "
@@ -435,10 +430,14 @@ def check_eq19_bound(*, W1: sp.Matrix | None = None) -> Finding:
 
 
 @check("eq25", claim="(25): L_a Ṡ3 = u + Φ2 W2 along (8), with Φ2, W2 of (20)",
-       method="compute L_a (ẋ3 − ẋ3f) along (8) and subtract u + Φ2 W2 (symbolic)",
+       method="compute L_a Ṡ3 with Ṡ3 = d/dt of the chain's S3 along the plant's x3 rows "
+              "(plant_rhs, u symbolic) and ẋ3f the chain's rate symbols; subtract u + Φ2 W2",
        order=25.0)
-def check_eq25(*, Phi2: sp.Matrix | None = None, W2: sp.Matrix | None = None) -> Finding:
+def check_eq25(*, Phi2: sp.Matrix | None = None, W2: sp.Matrix | None = None,
+               chain: Chain | None = None) -> Finding:
     """(25) with (20).
+
+    ``chain`` replaces the simulator's chain (``chain_map()``), to test an assembly mistake.
 
     Examples
     --------
@@ -447,8 +446,9 @@ def check_eq25(*, Phi2: sp.Matrix | None = None, W2: sp.Matrix | None = None) ->
     """
     Phi2 = eq20_Phi2() if Phi2 is None else Phi2
     W2 = eq20_W2() if W2 is None else W2
-    lhs = L_a() * (eq8_actuator() - sp.Matrix([x3fdot1, x3fdot2]))
-    return matrix_identity(lhs, sp.Matrix([u1, u2]) + Phi2 * W2)
+    lhs = L_a() * S3_dot(chain=chain)
+    rhs = sp.Matrix([u1, u2]) + Phi2 * W2
+    return matrix_identity(lhs, rhs)
 
 
 @check("remark2", claim="Remark 2: W1 and W2 hold 16 unknown parameters, and the controller "
@@ -493,4 +493,5 @@ def check_remark2(*, W1: sp.Matrix | None = None, W2: sp.Matrix | None = None,
         + f"; the controller adapts {n_adapted} estimates â1..â4 (gains γ1..γ4), plus 13 other "
           "design constants (k1..k5, σ1..σ4, τ2, τ3, δ1, δ2)",
         condition=f"'16 unknown parameters' counts entries of W1, W2; only {rank} combinations "
-                  "of the physical parameters are independent")
+                  "of the physical parameters are independent",
+        condition_expr=sp.Eq(sp.Symbol("independent_parameters", integer=True), rank))

@@ -24,7 +24,9 @@ import sympy as sp
 from .checking import Finding, Verdict, check, fmt, inequality, is_zero
 from .error_surfaces import eq13_heading_gain
 from .signals import S11, S12, S13
-from .symbols import (R, delta1, delta2, gamma1, gamma2, gamma3, gamma4, k1, l_a1, l_a2, r,
+from .section4 import SECTION4_GAINS, SECTION4_PHYSICAL, SECTION4_VR_MAX
+from .symbols import (R, delta1, delta2, gamma1, gamma2, gamma3, gamma4, k1, k_t1, k_t2, l_a1,
+                      l_a2, n1, n2, r,
                       sigma1, sigma2, sigma3, sigma4, v_r)
 
 __all__ = [
@@ -43,6 +45,25 @@ a_sym = sp.symbols("a1:5", positive=True)
 at_sym = sp.symbols("atilde1:5", real=True)
 SIGMAS = (sigma1, sigma2, sigma3, sigma4)
 GAMMAS = (gamma1, gamma2, gamma3, gamma4)
+
+
+
+
+def section4_a() -> dict[str, float]:
+    """a1 = 1/r, a2 = R/r, a3 = ‖W1‖², a4 = ‖W2‖² at the Section IV parameters (W of (19), (20)).
+
+    Examples
+    --------
+    >>> round(section4_a()["a2"], 6)
+    5.0
+    """
+    from .regressors import eq19_W1, eq20_W2
+    from .symbols import PHYSICAL
+    pt = {p: SECTION4_PHYSICAL[p.name] for p in PHYSICAL}
+    w1 = [float(e.subs(pt)) for e in eq19_W1()]
+    w2 = [float(e.subs(pt)) for e in eq20_W2()]
+    return {"a1": 1 / SECTION4_PHYSICAL["r"], "a2": SECTION4_PHYSICAL["R"] / SECTION4_PHYSICAL["r"],
+            "a3": sum(v * v for v in w1), "a4": sum(v * v for v in w2)}
 
 
 def _sign_cases(expr: sp.Expr, variables: Sequence[sp.Symbol]):
@@ -269,6 +290,9 @@ def check_eq39_zeta(*, bounds: Sequence[sp.Expr] | None = None) -> Finding:
         "(non-negative) + ζ|m12|(S21 ∓ S22)²/g + ζ(L_a,M − l_a,min)S3j², with M_m = g/(m11 + |m12|)"
         " the smallest eigenvalue of M⁻¹NK_T. The dropped terms −Σ(1 − ‖Ξ_i‖²/p_i²)p_i²‖y_{i+1}‖²"
         "/(2δ_{i+2}) are ≤ 0 only where ‖Ξ_i‖ ≤ p_i",
+        condition_expr=sp.And(*[zeta <= b for b in zeta_bounds(M_m=sp.Symbol("M_m", positive=True),
+                                                                L_aM=sp.Symbol("L_aM", positive=True))],
+                              sp.Eq(n1 * k_t1, n2 * k_t2), X1 <= p1, X2 <= p2),
         condition="ζ ≤ every entry of the min (each factor bound_i − ζ ≥ 0); (M⁻¹NK_T)⁻¹ symmetric, "
                   "i.e. n1 k_t1 = n2 k_t2 (see eq37) so that λ_max((M⁻¹NK_T)⁻¹) = 1/M_m; the state "
                   "in A1 ∩ A2, where ‖Ξ1‖ ≤ p1, ‖Ξ2‖ ≤ p2")
@@ -297,6 +321,17 @@ def _state_vars(expr) -> set:
     names = {"S11", "S12", "S13", "S21", "S22", "S31", "S32", "y21", "y22", "y31", "y32",
              "ahat1", "ahat2", "ahat3", "ahat4"}
     return {s.name for s in expr.free_symbols if s.name in names}
+
+
+def _A2_corrected() -> sp.Rel:
+    """The corrected A2 of eq39-sets as a relational; (M⁻¹NK_T)⁻¹ read off the plant."""
+    from .lyapunov import plant_P
+    from .signals import S21, S22, S31, S32, y21, y22, y31, y32
+    S2 = sp.Matrix([S21, S22])
+    form = (S11**2 / r + S12**2 / r + R * S13**2 / r + (S2.T * plant_P() * S2)[0]
+            + l_a1 * S31**2 + l_a2 * S32**2 + y21**2 + y22**2 + y31**2 + y32**2
+            + sum(at**2 / g for at, g in zip(at_sym[:3], GAMMAS[:3])))
+    return sp.Le(form, 2 * mu)
 
 
 @check("eq39-sets", claim="A1 and A2 after (38) are compact in R⁹ and R¹⁴ and contain the "
@@ -344,6 +379,7 @@ def check_eq39_sets(*, A2_S_block: str = "S3") -> Finding:
         + (f", missing {miss1}" if miss1 else " ⊆ A1") + f"; A2 as printed: {dims[1]} variables "
         f"(not 14), and Ξ2 depends on {miss2} which A2 does not bound (Ξ2 contains S2 through x̄3 "
         "and Ṡ2). Both sets are compact only when V2's S2 block is positive definite (eq35)",
+        corrected_expr=_A2_corrected(),
         corrected="A2 := {(1/r)S11² + (1/r)S12² + (R/r)S13² + S2ᵀ(M⁻¹NK_T)⁻¹S2 + S3ᵀL_aS3 + "
                   "Σ y_{i+1}ᵀy_{i+1} + Σ_{i≤3} ã_i²/γ_i ≤ 2μ} ⊂ R¹⁴ (S2, not S3, in the "
                   "(M⁻¹NK_T)⁻¹ form)")
@@ -360,7 +396,7 @@ def check_theorem1(*, vp: sp.Expr | None = None) -> Finding:
     --------
     >>> f = check_theorem1()
     >>> f.verdict.value, f.counterexample['v_r']
-    ('holds if', 0.0)
+    ('holds if', 0.16)
     """
     s = sp.Symbol("s", nonnegative=True)          # S12²
     vp = (S12**2 - S12 * v_r * sp.sin(sp.atan(k1 * S12 * v_r))) / (2 * r) if vp is None else vp
@@ -372,22 +408,54 @@ def check_theorem1(*, vp: sp.Expr | None = None) -> Finding:
     ends = [sp.simplify(gap.subs(s, 0)), sp.simplify(gap.subs(s, 2 * r * mu))]
     low = ends[1]
     lim = sp.limit(low, v_r, 0)
-    cex = {"v_r": 0.0, "mu": 1.0, "r": 0.15, "S12": float(sp.sqrt(2 * 0.15 * 1.0)),
-           "S11": 0.0, "S13": 0.0}
+    # a counterexample in Section IV's range: r, k1 and σ_j, a_j of Section IV, μ = 1, all of
+    # V in S12, the largest v_r ≤ 0.5 m/s where μ − V_p ≤ ε/2 for every δ (ε > Σσ_j a_j²/2)
+    a4s = section4_a()
+    sec = {r: SECTION4_PHYSICAL["r"], k1: SECTION4_GAINS["k1"], mu: 1.0}
+    eps_min = sum(SECTION4_GAINS[f"sigma{j}"] * a4s[f"a{j}"]**2 for j in range(1, 5)) / 2
+    low_v = sp.lambdify(v_r, low.subs(sec))
+    grid = [round(SECTION4_VR_MAX - 0.01 * i, 2) for i in range(int(SECTION4_VR_MAX * 100))]
+    v_in = next((v for v in grid if float(low_v(v)) <= eps_min / 2), None)
+    cex = {"v_r": 0.0 if v_in is None else v_in, "mu": 1.0, "r": SECTION4_PHYSICAL["r"],
+           "k1": SECTION4_GAINS["k1"], "S12": float(sp.sqrt(2 * SECTION4_PHYSICAL["r"])), "S11": 0.0,
+           "S13": 0.0, **{f"sigma{j}": SECTION4_GAINS[f"sigma{j}"] for j in range(1, 5)}, **a4s}
     if lim.is_positive and concave:
         return Finding(Verdict.HOLDS, f"min of μ − V_p on V = μ is min({fmt(ends[0])}, {fmt(low)}), "
                                       "bounded away from 0")
+    v_min, eps = sp.Symbol("v_min", positive=True), sp.Symbol("epsilon", positive=True)
+    at_vmin = low.subs(v_r, v_min)
+    in_range = (f"In Section IV's range (r = 0.15 m, k1 = 3, σ_j = 0.001 and a_j of its "
+                f"parameters, so ε > Σσ_ja_j²/2 = {eps_min:.4g} whatever δ1–δ4): at v_r = "
+                f"{v_in} m/s, μ = 1, all of V in S12, μ − V_p = {float(low_v(v_in)):.4g} ≤ ε/2, "
+                "so ζ > ε/(2(μ − V_p)) needs ζ > 1; Section IV's v_r passes below it near "
+                "t = 0, 15, 30, 45 s, where it is 0 (assumption3)" if v_in is not None else
+                "No v_r in (0, 0.5] m/s violates it at Section IV's values; the counterexample "
+                "is v_r = 0 (Section IV at t = 0, 15, 30, 45 s)")
     return Finding(
         Verdict.HOLDS_IF,
         f"μ − V_p on V = μ is {'concave' if concave else 'not shown concave'} in S12² "
         f"(second derivative {fmt(d2)}), so its minimum is at an end: min(μ, {fmt(low)}); W = "
         f"S12 v_r sin(arctan k1S12v_r) = {fmt(W)} at S12² = s. As v_r → 0 the minimum → {lim}: "
-        "ζ > ε/(2(μ − V_p)) then needs ζ → ∞, but ζ < 1 (eq39-zeta). At the counterexample "
-        "(all of V in S12, v_r = 0) the proof's bound is V̇ ≤ ε > 0 on V = μ. Section IV's "
-        "v_r is 0 at t = 0, 15, 30, 45 s (assumption3)",
+        "ζ > ε/(2(μ − V_p)) then needs ζ → ∞, but ζ < 1 (eq39-zeta). " + in_range,
         condition="v_r(t) ≥ v_min > 0 for all t (uniformly, not only v_r > 0), with ε < 2ζμ·min(1, "
                   "k1 v_min²/√(1 + 2rμ k1² v_min²)) and ζ < 1",
-        counterexample=cex)
+        condition_expr=sp.And(v_r >= v_min, eps < 2 * zeta * sp.Min(mu, at_vmin), zeta < 1),
+        counterexample=cex, refutes=_theorem1_refutes(vp))
+
+
+def _theorem1_refutes(vp: sp.Expr):
+    """``refutes`` of theorem1: at the point μ − V_p ≤ ε/2 (ε ≥ Σσ_ja_j²/2 + δ terms)."""
+    gap = mu - vp
+
+    def refutes(point) -> bool:
+        names = {x.name: x for x in gap.free_symbols}
+        if not set(names) <= set(point):
+            return False
+        value = float(gap.subs({x: point[n] for n, x in names.items()}))
+        eps = (sum(point.get(f"sigma{j}", 0.0) * point.get(f"a{j}", 0.0)**2 for j in range(1, 5))
+               + sum(point.get(f"delta{j}", 0.0)**e for j, e in ((1, 2), (2, 2), (3, 1), (4, 1))))
+        return value <= eps / 4
+    return refutes
 
 
 @check("remark5", claim="Remark 5: (i) larger k_i, γ_j and smaller τ2, τ3 increase ζ and reduce the "
@@ -411,9 +479,10 @@ def check_remark5(*, binding: int = 4) -> Finding:
     rest = sp.simplify(epsilon() - sj * aj**2 / 2)
     in_zeta = set().union(*(b.free_symbols for b in zeta_bounds()))
     k1_free = k1 not in in_zeta and k1 not in epsilon().free_symbols
-    pt = {s: 0.001 for s in SIGMAS}
-    pt.update({gamma1: 5.0, gamma2: 5.0, gamma3: 1e-5, gamma4: 1e-10, delta1: 1.0, delta2: 1.0,
-               delta3: 1.0, delta4: 1.0, **{a: 1.0 for a in a_sym}})
+    a4s = section4_a()                  # Section IV's σ_j, γ_j and a_j; δ_j are not printed: 1
+    pt = {x: SECTION4_GAINS[x.name] for x in SIGMAS + GAMMAS}
+    pt.update({delta1: 1.0, delta2: 1.0, delta3: 1.0, delta4: 1.0,
+               **{a: a4s[a.name] for a in a_sym}})
     dval = float(d.subs(pt))
     zval = float(zeta_b.subs(pt))
     cex = {**{k.name: v for k, v in pt.items()}, "d(eps/zeta)/d" + sj.name: dval}
@@ -423,12 +492,24 @@ def check_remark5(*, binding: int = 4) -> Finding:
         Verdict.REFUTED,
         f"where ζ is limited by σ{binding}γ{binding}/2, ε/ζ = {fmt(ratio)} and d(ε/ζ)/dσ{binding} = "
         f"{fmt(d)} < 0 (since ε − σ{binding}a{binding}²/2 = {fmt(rest)} > 0): decreasing σ"
-        f"{binding} increases the bound, against (ii). With the Section IV gains σ_j = 0.001, "
-        f"γ3 = 1e-5, γ4 = 1e-10 this is the binding entry: ζ < σ4γ4/2 = {zval:.3g}, so the "
+        f"{binding} increases the bound, against (ii). At the counterexample (Section IV's σ_j = 0.001, "
+        f"γ_j and a_j of its parameters; δ_j are not printed, 1 here — any δ gives the same sign) "
+        f"d(ε/ζ)/dσ{binding} = {dval:.4g}. With γ3 = 1e-5, γ4 = 1e-10 this is the binding entry: ζ < σ4γ4/2 = {zval:.3g}, so the "
         "guaranteed ultimate bound ε/(2ζ) exceeds 10¹³·ε. On (i): ζ < 1 whatever the gains (the "
         "S12 term), so larger gains cannot push ε/(2ζ) below ε/2; "
         + ("k1 appears in neither ζ nor ε" if k1_free else "k1 enters ζ or ε"),
         condition="(i) holds only while the entry being raised is the smallest in ζ's min and "
                   "ζ < 1; (ii) holds only when σ_jγ_j/2 is not the smallest entry",
-        counterexample=cex)
+        condition_expr=sp.And(zeta < 1, *[zeta < sg_ * g / 2 for sg_, g in zip(SIGMAS, GAMMAS)]),
+        counterexample=cex, refutes=_remark5_refutes(d))
+
+
+def _remark5_refutes(d: sp.Expr):
+    """``refutes`` of remark5: d(ε/ζ)/dσ_j < 0 at the point (σ_jγ_j/2 the binding entry)."""
+    def refutes(point) -> bool:
+        names = {x.name: x for x in d.free_symbols}
+        if not set(names) <= set(point):
+            return False
+        return float(d.subs({x: point[n] for n, x in names.items()})) < 0
+    return refutes
 

@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .checking import Finding, Verdict, check, fmt, identity, inequality
+from .checking import Finding, Verdict, check, evaluate, fmt, identity, inequality
 from .error_surfaces import eq13_heading_gain
 from .regressors import eq19_Phi1
+from .section4 import SECTION4_GAINS, SECTION4_VR_MAX
 from .signals import (S11, S12, S13, S21, S22, Sb13, alpha1, alpha2, h1, h2)
 from .symbols import (ahat1, ahat2, ahat3, delta1, k1, k2, k3, k4, omega_r,
                       v_r)
@@ -36,7 +37,7 @@ from .symbols import (ahat1, ahat2, ahat3, delta1, k1, k2, k3, k4, omega_r,
 __all__ = [
     "eq14_alpha2", "eq14_alpha2_integral", "eq14_h1", "eq14_h2", "eq14_xbar2",
     "eq21_xbar3", "eta", "REMARK4_PSI", "check_eq14_alpha2", "check_eq36_sin", "check_eq14_h2",
-    "check_remark4",
+    "check_remark4", "SECTION4_POINT",
 ]
 
 #: Integration variable of α2 in (14).
@@ -116,6 +117,12 @@ def eq21_xbar3() -> sp.Matrix:
 
 # --- checks ------------------------------------------------------------------
 
+#: Section IV's k1, k2, k3 and largest reference speed v_r (m/s), exact, by symbol: the
+#: operating range where counterexamples are placed first (:mod:`~dsclab.symbolic.section4`).
+SECTION4_POINT = {**{s: sp.nsimplify(SECTION4_GAINS[s.name]) for s in (k1, k2, k3)},
+                  v_r: sp.nsimplify(SECTION4_VR_MAX)}
+
+
 def _sinc_as_ratio(expr: sp.Expr) -> sp.Expr:
     return expr.replace(sp.sinc, lambda x: sp.sin(x) / x)
 
@@ -188,7 +195,7 @@ def check_eq14_h2(*, gain: sp.Expr | None = None) -> Finding:
     --------
     >>> f = check_eq14_h2()
     >>> f.verdict.value, f.counterexample['v_r'], f.condition.split(' along')[0]
-    ('holds if', 1.0, 'S11 > -S12**2*k1*v_r - 1/(k1*v_r)')
+    ('holds if', 0.5, 'S11 > -S12**2*k1*v_r - 1/(k1*v_r)')
     """
     gain = eq13_heading_gain() if gain is None else gain
     zeros = _h2_zero_set(gain)
@@ -196,7 +203,8 @@ def check_eq14_h2(*, gain: sp.Expr | None = None) -> Finding:
         return Finding(Verdict.HOLDS, f"{fmt(gain)} has no real zero in S11 (it is "
                                       f"{fmt(sp.simplify(gain.subs(S11, 0)))} at S11 = 0)")
     others = sorted(gain.free_symbols - {S11}, key=lambda s: s.name)
-    pt = {s: (0.0 if s == S12 else 1.0) for s in others}
+    # the zero in the Section IV operating range: the printed gains, v_r at its maximum 0.5
+    pt = {s: float(SECTION4_POINT.get(s, 0.0 if s == S12 else 1.0)) for s in others}
     z = sp.simplify(zeros[0])
     try:                                   # the zero at a plain point: the denominator is 0
         cex = {**{s.name: v for s, v in pt.items()}, "S11": float(z.subs(pt))}
@@ -213,16 +221,19 @@ def check_eq14_h2(*, gain: sp.Expr | None = None) -> Finding:
     word = {1: "positive", -1: "negative"}
     if above and above == below:
         sgn, region = above, f"S11 != {fmt(z)}"
+        region_expr = sp.Ne(S11, z)
         side = f"{word[sgn]} on both sides of it"
     elif above and below:
         # the side that holds S11 = 0 when the zero's sign is manifest, else the positive one
         up = True if z.is_negative else False if z.is_positive else above > 0
         sgn = above if up else below
         region = f"S11 {'>' if up else '<'} {fmt(z)}"
+        region_expr = (sp.Gt if up else sp.Lt)(S11, z)
         side = (f"{word[sgn]} for {'larger' if up else 'smaller'} S11, {word[-sgn]} for "
                 f"{'smaller' if up else 'larger'} S11 (proved at S11 = zero ± t, t > 0)")
     else:
         sgn, region = 1, f"{fmt(gain)} > 0"
+        region_expr = sp.Gt(gain, 0)
         side = "of no proved sign on either side of it"
     # sufficient conditions, each proved to keep that sign for every other variable:
     # |S11| < |zero at S12 = 0| (S11 = b (u − 1)/(u + 1), u > 0, covers (−b, b)), S11 ≥ 0, S11 ≤ 0
@@ -237,11 +248,24 @@ def check_eq14_h2(*, gain: sp.Expr | None = None) -> Finding:
         Verdict.HOLDS_IF,
         f"the denominator {fmt(gain)} vanishes exactly at S11 = {fmt(z)}"
         + (f" (and {len(zeros) - 1} other real zero(s))" if len(zeros) > 1 else "")
-        + f"; it is {side}, and {fmt(at0)} at S11 = 0",
+        + f"; it is {side}, and {fmt(at0)} at S11 = 0"
+        + (f"; counterexample in the Section IV operating range (k1 = 3, v_r = 0.5 m/s, "
+           f"S12 = 0): S11 = {cex['S11']:.6g}" if cex else ""),
         condition=f"{region} along the trajectory"
         + (f"; sufficient (each proved to keep it {word.get(sgn)} for every S12): "
            + " or ".join(sufficient) if sufficient else ""),
-        counterexample=cex)
+        condition_expr=region_expr, counterexample=cex, refutes=_vanishes(gain))
+
+
+def _vanishes(expr: sp.Expr, *, atol: float = 1e-9):
+    """``point → bool``: whether ``expr`` is 0 (within atol) at a point (names → values)."""
+    names = {x.name: x for x in expr.free_symbols}
+
+    def refutes(point) -> bool:
+        if not set(names) <= set(point):
+            return False
+        return abs(evaluate(expr, {names[n]: float(point[n]) for n in names})) <= atol
+    return refutes
 
 
 #: Remark 4's set Ψ(k1, k2, k3), as the quantity that must be < 1.
@@ -278,21 +302,52 @@ def check_remark4(*, psi: sp.Expr | None = None) -> Finding:
                                       f"{fmt(psi)} = {fmt(on_zero)} ≥ 1, so Ψ excludes it")
     if f.verdict == Verdict.NUMERIC_ONLY:
         return f
-    # a clean point with the paper's gains: S12 = 0, v_r = 2 k2 k3, S11 = −1/(k1 v_r)
-    paper = {k1: 3, k2: 3, k3: 2, S12: 0}
-    vr = 2 * paper[k2] * paper[k3]
-    pt = {**paper, v_r: vr, S11: sp.Rational(-1, paper[k1] * vr)}
+    # with the paper's gains and v_r ≤ 0.5 (Section IV): is the zero set outside Ψ?
+    paper = {k: sp.nsimplify(v) for k, v in SECTION4_POINT.items() if k in (k1, k2, k3)}
+    vmax = SECTION4_POINT[v_r]
+    worst = sp.simplify(on_zero.subs(paper).subs({S12: 0, v_r: vmax}))   # smallest on the set
+    paper_ok = bool(worst >= 1) and bool(sp.diff(on_zero.subs(paper).subs(S12, 0), v_r)
+                                         .subs(v_r, vmax) <= 0)
+    # a clean point at v_r = 0.5, S12 = 0 with the paper's k1, k2 and k3 lowered until the
+    # zero S11 = −1/(k1 v_r) lies inside Ψ (quantity 1/2)
+    k3s = [z for z in sp.solve(sp.Eq(on_zero.subs({k1: paper[k1], k2: paper[k2], S12: 0,
+                                                   v_r: vmax}), sp.Rational(1, 2)), k3)
+           if z.is_positive]
+    k3_new = sp.nsimplify(k3s[0]) if k3s else paper[k3]
+    pt = {k1: paper[k1], k2: paper[k2], k3: k3_new, S12: 0, v_r: vmax,
+          S11: -1 / (paper[k1] * vmax)}
     cex = {s.name: float(v) for s, v in pt.items()}
     inside = psi.subs(pt)
     g = eq13_heading_gain().subs(pt)
-    if not (inside < 1 and g == 0):   # the clean point does not apply to this Ψ: use the search's
+    in_range = bool(inside < 1) and g == 0
+    if not in_range:                  # the clean point does not apply to this Ψ: the search's
         cex = f.counterexample
+    refutes = _inside_on_zero(psi)
     return Finding(
         Verdict.REFUTED,
         f"h2's denominator vanishes at S11 = {fmt(zero)}, where Ψ's quantity is {fmt(on_zero)}: "
-        f"this is < 1 whenever v_r > k2 k3 (1 + (k1 S12 v_r)²); e.g. with the paper's gains, "
-        f"v_r = {vr} m/s, S12 = 0, S11 = −1/{paper[k1] * vr}: k1 k2 k3 |S11| = {inside} < 1 and "
-        f"the denominator is {g}. Ψ does not involve v_r, so it cannot control k1 v_r S11. Also "
+        f"this is < 1 whenever v_r > k2 k3 (1 + (k1 S12 v_r)²). With the paper's gains "
+        f"(k1, k2, k3) = (3, 3, 2) and v_r ≤ 0.5 m/s no counterexample exists: on the zero set "
+        f"the quantity is ≥ {fmt(worst)} (at S12 = 0, v_r = 0.5){'' if paper_ok else ' (not proved)'}"
+        + (f". Counterexample at v_r = 0.5 m/s (the reference's maximum) with k3 = {k3_new} "
+           f"instead of the paper's 2 (k1 = 3, k2 = 3 as printed): S12 = 0, S11 = "
+           f"{fmt(pt[S11])}: k1 k2 k3 |S11| = {inside} < 1 and the denominator is {g}"
+           if in_range else "; the counterexample is the search's")
+        + ". Ψ does not involve v_r, so it cannot control k1 v_r S11. Also "
         "Ψ is unbounded in S12, S13, â1, â2 (e.g. S11 = 0, S12 → ∞) while Ω = {V ≤ μ} is "
         "bounded, so Ψ ⊂ Ω cannot hold. A set that works: {k1 ‖v_r‖∞ |S11| < 1} (see eq14-h2)",
-        counterexample=cex)
+        corrected="Ψ = {k1 ‖v_r‖∞ |S11| < 1}",
+        corrected_expr=sp.Lt(k1 * v_r * sp.Abs(S11), 1),
+        counterexample=cex, refutes=refutes)
+
+
+def _inside_on_zero(psi: sp.Expr):
+    """``point → bool``: the point lies in Ψ (quantity < 1) and h2's denominator vanishes."""
+    inside, zero = sp.Lt(psi, 1), _vanishes(eq13_heading_gain())
+
+    def refutes(point) -> bool:
+        names = {x.name: x for x in psi.free_symbols}
+        if not set(names) <= set(point) or not zero(point):
+            return False
+        return bool(inside.subs({names[n]: float(point[n]) for n in names}))
+    return refutes

@@ -139,3 +139,14 @@ def test_assumption3_holds_for_a_reference_bounded_away_from_zero(schedule):
     """A schedule with min v_r > 0 flips 'refuted' → 'holds'."""
     f = check_assumption3(schedule=schedule())
     assert f.verdict == Verdict.HOLDS != REGISTRY["assumption3"].expect, f.evidence
+
+
+def test_assumption_counterexamples_are_confirmed_by_refutes():
+    """Each refuted assumption's ``refutes`` accepts its counterexample and rejects a point
+    that satisfies the assumption."""
+    from dsclab.design.assumptions import check_assumption1, check_assumption3
+    f1, f3 = check_assumption1(), check_assumption3()
+    assert f1.refutes(f1.counterexample) and f3.refutes(f3.counterexample)
+    i = next(k for k in f1.counterexample if k.startswith("tau_d"))
+    assert not f1.refutes({**f1.counterexample, i: 0.0})
+    assert not f3.refutes({**f3.counterexample, "v_r": 0.25})

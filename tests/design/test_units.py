@@ -129,3 +129,30 @@ def test_registered_checks_give_their_expected_verdict(cid):
     result = run_check(REGISTRY[cid])
     assert result.as_expected, result.evidence
     assert result.expect == Verdict.MISPRINT
+
+
+def test_section4_units_survives_a_parameter_that_drops_out():
+    """With D = diag(d11, 0) d22 appears in no equation: its dimension is not fixed, so it is
+    reported as undetermined instead of the check crashing to 'error'; d11 and d_m are still
+    named."""
+    equations = tuple((label, lhs.xreplace({units.s.d22: 0}), rhs.xreplace({units.s.d22: 0}))
+                      for label, lhs, rhs in units._equations())
+    f = units.check_section4_units(equations=equations)
+    assert f.verdict == Verdict.MISPRINT, f.evidence
+    assert "d22 not fixed by the equations" in f.evidence
+    assert "d11 = 5 N·m·s/rad" in f.corrected and "d22" not in f.corrected
+    assert run_check(REGISTRY["section4-units"], equations=equations).verdict == Verdict.MISPRINT
+    assert units._inferred(equations)[2] == ("d22",)
+
+
+def test_section4_units_corrected_expr_and_kt_refutes():
+    """corrected_expr names the needed dimensions; section4-kt's refutes re-checks its point."""
+    import sympy as sp
+    f = units.check_section4_units()
+    M, L, T = sp.symbols("M L T")
+    assert f.corrected_expr == sp.And(sp.Eq(sp.Symbol("dim_d11"), M * L**2 / T),
+                                      sp.Eq(sp.Symbol("dim_d22"), M * L**2 / T),
+                                      sp.Eq(sp.Symbol("dim_d_m"), M * L**2 / T**2))
+    k = units.check_section4_kt()
+    assert k.refutes(k.counterexample)
+    assert not k.refutes({**k.counterexample, "u_as_read": k.counterexample["u_fig3a"]})

@@ -1,4 +1,5 @@
-"""Mutation tests and counterexample re-evaluation for :mod:`dsclab.symbolic.lyapunov`.
+"""Mutation tests and counterexample re-evaluation for :mod:`dsclab.symbolic.lyapunov`
+and :mod:`dsclab.symbolic.lyapunov_v2`.
 
 Checks covered: ``eq36`` (V̇1, both lines), ``eq38`` ((37) → (38)), ``eq35``
 (positive definiteness of V2), ``eq37`` (V̇2, first line), ``eq37-young`` and
@@ -23,8 +24,9 @@ import sympy as sp
 from dsclab.symbolic.adaptation import eq22_ahat3_dot, eq27_ahat4_dot
 from dsclab.symbolic.checking import REGISTRY, Verdict
 from dsclab.symbolic.control_law import eq26_u
-from dsclab.symbolic.lyapunov import (check_eq35, check_eq36, check_eq37, check_eq37_cs,
-                                      check_eq37_young, check_eq38, eq36_V1dot_printed)
+from dsclab.symbolic.lyapunov import check_eq36, eq36_V1dot_printed
+from dsclab.symbolic.lyapunov_v2 import (check_eq35, check_eq37, check_eq37_cs, check_eq37_young,
+                                         check_eq38)
 from dsclab.symbolic.regressors import eq19_Phi1
 from dsclab.symbolic.signals import (S11, S12, S13, S21, S22, S31, S32, xbar31, xbar32, y22,
                                      y31, y32)
@@ -289,3 +291,93 @@ def test_eq37_cs_with_wrong_regressor_width_is_refuted():
     """Φ2 with 5 columns (not the 6 of (20)) is refuted by the shape check."""
     f = check_eq37_cs(dims=(10, 5))
     assert f.verdict == Verdict.REFUTED and "not (10, 5)" in f.evidence
+
+
+# --- assembly mistakes in the controller chain -------------------------------------------------
+
+from dsclab.symbolic import signals as sg                              # noqa: E402
+from dsclab.symbolic.adaptation import remark6_leakage                 # noqa: E402
+from dsclab.symbolic.closed_loop import chain_map                      # noqa: E402
+from dsclab.symbolic.symbols import u1, u2                             # noqa: E402
+
+
+def _mutated(adaptation="sigma", **edits):
+    """chain_map(adaptation) with some definitions replaced, as a developer's slip would."""
+    cm = chain_map(adaptation)
+    original = dict(cm)
+    for name, make in edits.items():
+        sym = {"u1": u1, "u2": u2}.get(name) or getattr(sg, name)
+        cm[sym] = make(original)
+    return cm
+
+
+def _swap(a, b):
+    return {a: lambda cm: cm[getattr(sg, b)], b: lambda cm: cm[getattr(sg, a)]}
+
+
+CHAIN_MISTAKES = [
+    pytest.param("eq36", _mutated(**_swap("S21", "S22")), id="S2-components-swapped"),
+    pytest.param("eq36", _mutated(S12=lambda cm: -cm[sg.S12]), id="S12-sign-flipped"),
+    pytest.param("eq36", _mutated(**_swap("xbar21", "xbar22")), id="xbar2-rows-swapped"),
+    pytest.param("eq36", _mutated(xbar22=lambda cm: sg.h1 + sg.h2), id="xbar22-wired-h1-plus-h2"),
+    pytest.param("eq36", _mutated(xbar21=lambda cm: sg.h1 + sg.h1), id="xbar21-h2-wired-h1"),
+    pytest.param("eq38", _mutated(u1=lambda cm: cm[u2], u2=lambda cm: cm[u1]), id="u1-u2-swapped"),
+    pytest.param("eq38", _mutated(**_swap("xbar31", "xbar32")), id="xbar3-rows-swapped"),
+    pytest.param("eq37-young", _mutated(**_swap("S31", "S32")), id="S3-components-swapped"),
+]
+
+
+@pytest.mark.parametrize("cid, chain", CHAIN_MISTAKES)
+def test_chain_assembly_mistake_is_refuted(cid, chain):
+    """A chain assembled wrongly no longer gives the paper's line: refuted, with a point."""
+    f = REGISTRY[cid].func(chain=chain)
+    assert f.verdict == Verdict.REFUTED != REGISTRY[cid].expect, f.evidence
+    assert f.counterexample and f.refutes(f.counterexample)
+
+
+def test_eq37_refutes_swapped_S2_components():
+    """With S21 := x22 − x2f2 the S2 block's rate is the swapped one: no parameters rescue V̇2."""
+    f = check_eq37(chain=_mutated(**_swap("S21", "S22")))
+    assert f.verdict == Verdict.REFUTED != REGISTRY["eq37"].expect, f.evidence
+
+
+@pytest.mark.parametrize("adaptation", ["e-mod", "projection"])
+def test_alternative_adaptation_laws_give_the_paper_lines(adaptation):
+    """Remark 6's laws in the chain: (36), (38) hold with that kind's leakage."""
+    assert check_eq36(adaptation=adaptation).verdict == Verdict.HOLDS
+    assert check_eq38(adaptation=adaptation).verdict == Verdict.HOLDS
+
+
+@pytest.mark.parametrize("law, cid", [(sg.ahat1dot, "eq36"), (sg.ahat4dot, "eq38")])
+def test_e_mod_leakage_sign_flipped_is_refuted(law, cid):
+    """e-modification with +ν γ ‖e‖ â instead of −: the leakage no longer matches Remark 6."""
+    j = (sg.ahat1dot, sg.ahat2dot, sg.ahat3dot, sg.ahat4dot).index(law)
+    cm = chain_map("e-mod")
+    cm[law] = cm[law] + 2 * remark6_leakage("e-mod")[j]
+    f = REGISTRY[cid].func(adaptation="e-mod", chain=cm)
+    assert f.verdict == Verdict.REFUTED, f.evidence
+
+
+def test_checks_read_the_chain_at_call_time():
+    """An unmutated copy of the chain (explicit override) gives the recorded verdicts."""
+    cm = chain_map()
+    assert check_eq36(chain=cm).verdict == REGISTRY["eq36"].expect
+    assert check_eq38(chain=cm).verdict == Verdict.HOLDS
+
+
+def test_plant_P_is_the_inverse_of_the_plants_current_gain():
+    """(M⁻¹NK_T)⁻¹ read off plant_rhs equals (N K_T)⁻¹M written out."""
+    from dsclab.symbolic.lyapunov import plant_P
+    assert (plant_P() - _P()).applyfunc(sp.simplify) == sp.zeros(2)
+
+
+def test_condition_exprs_of_eq35_and_eq37():
+    """The formula parts: Sylvester's minor > 0 (eq35) and the two admissible solutions (eq37);
+    each refutes callable accepts the recorded counterexample and rejects a satisfying point."""
+    f = check_eq35()
+    assert isinstance(f.condition_expr, sp.StrictGreaterThan)
+    assert f.refutes(f.counterexample)
+    g = check_eq37()
+    assert g.condition_expr.subs({m12: 0}) == sp.true
+    assert g.refutes(g.counterexample)
+    assert not g.refutes({**g.counterexample, "n_2": 1.0})

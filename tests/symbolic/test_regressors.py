@@ -142,8 +142,7 @@ def test_eq19_disturbance_entry_typo_moves_the_condition_but_not_the_verdict(ent
     """Non-flip (by design): a typo in W1's entry 9 is absorbed by the τ_d condition.
 
     The verdict stays 'holds if' and the condition follows the typo (so the
-    keyword is not ignored); the "(the disturbance at its bound)" remark in the
-    condition is fixed text and is wrong for the second typo.
+    keyword is not ignored).
     """
     f = check_eq19(W1=_entry(_W1(), 8, entry9))
     assert f.verdict == Verdict.HOLDS_IF == REGISTRY["eq19"].expect
@@ -152,16 +151,34 @@ def test_eq19_disturbance_entry_typo_moves_the_condition_but_not_the_verdict(ent
 
 
 def test_eq19_counterexample_recomputed_in_numpy(rng):
-    """At τ_d = 0, d_m = 1, n = k_t = 1 (other parameters and the state arbitrary) the printed
-    (19) misses (N K_T)⁻¹ M Ṡ2 by −(d_m1, d_m2)/(n k_t) = (−1, −1)."""
-    c = check_eq19().counterexample
-    p = {k: rng.uniform(0.3, 3.0) for k in PAPER}
-    p.update({k: v for k, v in c.items() if k in p})
+    """The counterexample is the Section IV parameter set with τ_d = 0 (the disturbance's mean):
+    there the printed (19) misses (N K_T)⁻¹ M Ṡ2 by −(d_m1, d_m2)/(n k_t) ≈ −0.0306 at every
+    state, and ``refutes`` says so."""
+    f = check_eq19()
+    c = f.counterexample
+    assert {k: c[k] for k in PAPER} == PAPER and c["tau_d1"] == c["tau_d2"] == 0.0
+    assert f.refutes(c) and not f.refutes({**c, "tau_d1": -0.5, "tau_d2": -0.5})
     tau_d = np.array([c["tau_d1"], c["tau_d2"]])
+    want = -np.array([c["d_m1"], c["d_m2"]]) / (c["n_1"] * c["k_t1"])
     for x2, x3, x2fdot in _states(rng):
-        M, G, S2dot, rhs = _model(p, x2, x3, x2fdot, tau_d)
-        np.testing.assert_allclose(np.linalg.solve(G, M @ S2dot) - rhs, [-1.0, -1.0],
-                                   rtol=1e-9, atol=1e-12)
+        M, G, S2dot, rhs = _model(c, x2, x3, x2fdot, tau_d)
+        np.testing.assert_allclose(np.linalg.solve(G, M @ S2dot) - rhs, want,
+                                   rtol=1e-9, atol=1e-12)   # exact up to float rounding
+
+
+@pytest.mark.parametrize("entry9, text, value", [
+    pytest.param(None, "tau_d1 at its lower bound −d_m1", -d_m1, id="paper"),
+    pytest.param(-d_m1 / (n1 * k_t1), "tau_d1 at its upper bound d_m1", d_m1, id="sign-flipped"),
+    pytest.param(d_m2 / (n1 * k_t1), "admissible under Assumption 1 only if |-d_m2| ≤ d_m1",
+                 -d_m2, id="d_m2-for-d_m1"),
+])
+def test_eq19_condition_is_derived_from_the_solve_result(entry9, text, value):
+    """The condition's prose and condition_expr follow the solved τ_d, not fixed text."""
+    W1 = _W1() if entry9 is None else _entry(_W1(), 8, entry9)
+    f = check_eq19(W1=W1)
+    from dsclab.symbolic.symbols import tau_d1, tau_d2
+    assert f.condition_expr == sp.And(sp.Eq(tau_d1, value), sp.Eq(tau_d2, -d_m2))
+    assert text in f.condition
 
 
 # --- eq18 ------------------------------------------------------------------------------------

@@ -191,18 +191,32 @@ def _mu_minus_vp(mu, rr, k1_, vr, s12, scale=2.0):
     return mu - (s12**2 - w) / (scale * rr)
 
 
-def test_theorem1_counterexample_recomputed_in_floats():
-    """At v_r = 0, μ = 1, r = 0.15, S12 = √(2rμ): V = S12²/(2r) = μ and μ − V_p = 0, so
-    ζ > ε/(2(μ − V_p)) has no solution; for small v_r > 0 the gap is only O(v_r²)."""
-    c = check_theorem1().counterexample
-    assert c["v_r"] == 0.0 and c["S11"] == 0.0 and c["S13"] == 0.0
-    V = c["S12"]**2 / (2 * c["r"]) + c["S11"]**2 / (2 * c["r"])
-    assert math.isclose(V, c["mu"], rel_tol=1e-12)
-    for k1_ in (0.5, 3.0, 10.0):                       # k1 is not needed: v_r = 0 kills it
-        assert abs(_mu_minus_vp(c["mu"], c["r"], k1_, c["v_r"], c["S12"])) < 1e-12
+def test_theorem1_counterexample_is_in_section4_range_and_recomputed_in_floats():
+    """At the counterexample (r = 0.15, k1 = 3, μ = 1, all of V in S12, 0 < v_r ≤ 0.5 m/s)
+    μ − V_p ≤ ε/2 for every δ (ε > Σσ_ja_j²/2), so ζ > ε/(2(μ − V_p)) needs ζ > 1; at v_r = 0
+    the gap is 0, and for small v_r it is O(v_r²)."""
+    f = check_theorem1()
+    c = f.counterexample
+    assert 0 < c["v_r"] <= 0.5 and c["r"] == 0.15 and c["k1"] == 3.0
+    assert c["S11"] == 0.0 and c["S13"] == 0.0
+    assert math.isclose(c["S12"]**2 / (2 * c["r"]), c["mu"], rel_tol=1e-12)      # V = μ
+    eps_min = sum(c[f"sigma{j}"] * c[f"a{j}"]**2 for j in range(1, 5)) / 2
+    gap = _mu_minus_vp(c["mu"], c["r"], c["k1"], c["v_r"], c["S12"])
+    assert 0 < gap <= eps_min / 2
+    assert f.refutes(c) and not f.refutes({**c, "v_r": 0.5})
+    assert f.refutes({**c, "v_r": 0.0})
+    assert abs(_mu_minus_vp(c["mu"], c["r"], 3.0, 0.0, c["S12"])) < 1e-12
     gaps = [_mu_minus_vp(c["mu"], c["r"], 3.0, vr, c["S12"]) for vr in (1e-1, 1e-2, 1e-3)]
     assert all(g > 0 for g in gaps) and gaps[0] > gaps[1] > gaps[2]
     assert math.isclose(gaps[1] / gaps[2], 100.0, rel_tol=1e-3)       # ∝ v_r²
+
+
+def test_theorem1_condition_expr_is_the_uniform_speed_bound():
+    """The formula part: v_r ≥ v_min, ε < 2ζ min(μ, gap(v_min)), ζ < 1."""
+    cond = check_theorem1().condition_expr
+    assert isinstance(cond, sp.And) and len(cond.args) == 3
+    v_min = sp.Symbol("v_min", positive=True)
+    assert cond.subs({v_r: 0.1, v_min: 0.2}) == sp.false
 
 
 @pytest.mark.parametrize("vp", [
@@ -227,27 +241,56 @@ def test_theorem1_does_not_hold_for_a_doubled_V_p():
 
 # --- remark5 --------------------------------------------------------------------------------
 
-def _eps_over_zeta(sig4):
-    """ε/ζ with ζ = σ4 γ4 / 2 at the Section IV gains (σ1..3 = 0.001, γ4 = 1e-10, δ = a = 1)."""
-    eps = (1 + 1 + 1 + 1 + 3 * 0.001 * 1.0 + sig4 * 1.0) / 2
-    return eps / (sig4 * 1e-10 / 2)
+def _eps_over_zeta(c, sig4):
+    """ε/ζ with ζ = σ4 γ4 / 2 at the counterexample's σ, γ4, δ, a (σ4 replaced)."""
+    eps = (c["delta1"]**2 + c["delta2"]**2 + c["delta3"] + c["delta4"]
+           + sum(c[f"sigma{j}"] * c[f"a{j}"]**2 for j in range(1, 4)) + sig4 * c["a4"]**2) / 2
+    return eps / (sig4 * c["gamma4"] / 2)
 
 
 def test_remark5_counterexample_derivative_recomputed_in_floats():
-    """d(ε/ζ)/dσ4 = (a4²/2)/ζ − ε(γ4/2)/ζ² = −4.003e16 at σ = 0.001, γ4 = 1e-10, δ = a = 1,
-    also by a central difference: decreasing σ4 increases ε/ζ, against Remark 5 (ii)."""
-    c = check_remark5().counterexample
-    assert (c["sigma4"], c["gamma4"], c["delta1"], c["a4"]) == (0.001, 1e-10, 1.0, 1.0)
+    """At Section IV's σ_j = 0.001, γ4 = 1e-10 and a_j of its parameters (a1 = 1/r, a2 = R/r,
+    a4 = ‖W2‖²), δ = 1: d(ε/ζ)/dσ4 = (a4²/2)/ζ − ε(γ4/2)/ζ² < 0 by hand and by a central
+    difference — decreasing σ4 increases ε/ζ, against Remark 5 (ii)."""
+    f = check_remark5()
+    c = f.counterexample
+    assert (c["sigma4"], c["gamma4"], c["delta1"]) == (0.001, 1e-10, 1.0)
+    assert math.isclose(c["a1"], 1 / 0.15) and math.isclose(c["a2"], 0.75 / 0.15)
+    assert math.isclose(c["a4"], 2 * 2.5**2 + 2 * (62.55 * 0.02)**2 + 2 * 0.048**2, rel_tol=1e-12)
     eps = (c["delta1"]**2 + c["delta2"]**2 + c["delta3"] + c["delta4"]
            + sum(c[f"sigma{j}"] * c[f"a{j}"]**2 for j in range(1, 5))) / 2
     zeta = c["sigma4"] * c["gamma4"] / 2
     by_hand = (c["a4"]**2 / 2) / zeta - eps * (c["gamma4"] / 2) / zeta**2
-    assert math.isclose(by_hand, -4.003e16, rel_tol=1e-9)
+    assert by_hand < 0
     assert math.isclose(c["d(eps/zeta)/dsigma4"], by_hand, rel_tol=1e-9)
     h = 1e-7
-    fd = (_eps_over_zeta(0.001 + h) - _eps_over_zeta(0.001 - h)) / (2 * h)
+    fd = (_eps_over_zeta(c, 0.001 + h) - _eps_over_zeta(c, 0.001 - h)) / (2 * h)
     assert math.isclose(fd, by_hand, rel_tol=1e-5)
-    assert _eps_over_zeta(0.0005) > _eps_over_zeta(0.001)
+    assert _eps_over_zeta(c, 0.0005) > _eps_over_zeta(c, 0.001)
+    # with no δ and no other leakage ε = σ4a4²/2 and ε/ζ does not depend on σ4: not refuted there
+    flat = {**c, **{f"delta{j}": 0.0 for j in range(1, 5)}, **{f"sigma{j}": 0.0 for j in (1, 2, 3)}}
+    assert f.refutes(c) and not f.refutes(flat)
+
+
+def test_remark5_condition_expr_says_sigma_gamma_must_not_bind():
+    """(ii)'s formula part: ζ below every σ_jγ_j/2 (and ζ < 1); false at Section IV's ζ-bound."""
+    cond = check_remark5().condition_expr
+    pt = {sigma1: 0.001, sigma4: 0.001, gamma1: 5.0, gamma4: 1e-10, st.zeta: 1e-3}
+    assert cond.subs(pt).has(gamma2) or cond.subs(pt) == sp.false
+    assert cond.subs({**pt, sp.Symbol("sigma2", positive=True): 1, gamma2: 1,
+                      sp.Symbol("sigma3", positive=True): 1, gamma3: 1}) == sp.false
+
+
+def test_eq39_zeta_and_sets_formula_parts():
+    """eq39-zeta's condition holds at a point satisfying every bound and fails above one;
+    eq39-sets' corrected A2 contains S2's (M⁻¹NK_T)⁻¹ form (m11) and no S3ᵀ(M⁻¹NK_T)⁻¹S3."""
+    from dsclab.symbolic.signals import S21, S31
+    from dsclab.symbolic.symbols import m11
+    cond = check_eq39_zeta().condition_expr
+    assert st.zeta in cond.free_symbols and st.p1 in cond.free_symbols
+    A2 = st.check_eq39_sets().corrected_expr
+    assert isinstance(A2, sp.LessThan)
+    assert sp.expand(A2.lhs).coeff(S21**2).has(m11) and not sp.expand(A2.lhs).coeff(S31**2).has(m11)
 
 
 @pytest.mark.parametrize("binding", [1, 2, 3])

@@ -120,10 +120,16 @@ def test_eq36_sin_mutation_is_refuted_where_sin_Sbar13_differs(mutated, as_float
 # --- eq14-h2 -------------------------------------------------------------------------------
 
 def test_eq14_h2_counterexample_is_a_zero_of_the_denominator():
-    """Recomputed in floats: at k1 = v_r = 1, S12 = 0, S11 = −1 the denominator of h2 is 0."""
-    c = check_eq14_h2().counterexample
-    assert c == {"k1": 1.0, "v_r": 1.0, "S12": 0.0, "S11": -1.0}
-    assert _heading_gain(c["k1"], c["v_r"], c["S11"], c["S12"]) == 0.0
+    """Recomputed in floats: in the Section IV range (k1 = 3, v_r = 0.5 m/s, S12 = 0) the
+    denominator of h2 is 0 at S11 = −2/3; condition_expr and refutes say the same."""
+    f = check_eq14_h2()
+    c = f.counterexample
+    assert c == {"k1": 3.0, "v_r": 0.5, "S12": 0.0, "S11": pytest.approx(-2 / 3, rel=1e-15)}
+    assert abs(_heading_gain(c["k1"], c["v_r"], c["S11"], c["S12"])) < 1e-15
+    assert f.refutes(c) and not f.refutes({**c, "S11": 0.0})
+    assert f.condition_expr == sp.Gt(S11, -S12**2 * k1 * v_r - 1 / (k1 * v_r))
+    assert not bool(f.condition_expr.subs({k1: 3, v_r: sp.Rational(1, 2), S12: 0,
+                                           S11: sp.Rational(-2, 3)}))
 
 
 @pytest.mark.parametrize("gain", [
@@ -182,19 +188,31 @@ def test_eq14_h2_sufficient_conditions_follow_the_sign_of_the_gain():
 # --- remark4 -------------------------------------------------------------------------------
 
 def test_remark4_counterexample_recomputed_in_floats():
-    """At the paper's gains, v_r = 12, S12 = 0, S11 = −1/36: inside Ψ, and h2's denominator is 0."""
-    c = check_remark4().counterexample
-    assert c["k1"] == 3.0 and c["k2"] == 3.0 and c["k3"] == 2.0 and c["v_r"] == 12.0
-    assert c["S12"] == 0.0 and math.isclose(c["S11"], -1 / 36, rel_tol=1e-15)
+    """At v_r = 0.5 m/s (the reference's maximum), k1 = k2 = 3 as printed and k3 = 1/12 (the
+    paper has 2), S12 = 0, S11 = −2/3: inside Ψ, and h2's denominator is 0."""
+    f = check_remark4()
+    c = f.counterexample
+    assert c["k1"] == 3.0 and c["k2"] == 3.0 and c["v_r"] == 0.5
+    assert math.isclose(c["k3"], 1 / 12, rel_tol=1e-15)
+    assert c["S12"] == 0.0 and math.isclose(c["S11"], -2 / 3, rel_tol=1e-15)
     psi = c["k1"] * c["k2"] * c["k3"] * abs(c["S11"])
     assert math.isclose(psi, 0.5, rel_tol=1e-12) and psi < 1          # the point is in Ψ
-    den = _heading_gain(c["k1"], c["v_r"], c["S11"], c["S12"])
-    assert den <= 1e-15 and abs(den) <= 1e-15                         # ≤ 0 up to rounding
-    # exactly 0 in rational arithmetic: 1 + 3·12·(−1/36)/(1 + 0)
-    assert 1 + sp.Rational(3 * 12) * sp.Rational(-1, 36) == 0
-    # and h2 ∝ 1/den blows up just inside the zero: |1/den| > 1e6 a hair away
-    near = _heading_gain(3.0, 12.0, -1 / 36 * (1 - 1e-7), 0.0)
-    assert near > 0 and 1 / near > 1e6
+    assert abs(_heading_gain(c["k1"], c["v_r"], c["S11"], c["S12"])) <= 1e-15
+    assert 1 + sp.Rational(3, 2) * sp.Rational(-2, 3) == 0             # exactly 0
+    near = _heading_gain(3.0, 0.5, -2 / 3 * (1 - 1e-7), 0.0)
+    assert near > 0 and 1 / near > 1e6                                # h2 ∝ 1/den blows up
+    assert f.refutes(c) and not f.refutes({**c, "k3": 2.0})           # paper k3: outside Ψ
+    assert "no counterexample exists" in f.evidence and "k3 = 1/12" in f.evidence
+
+
+def test_remark4_has_no_counterexample_with_the_paper_gains_at_v_r_up_to_half():
+    """With (k1, k2, k3) = (3, 3, 2), Ψ's quantity on the zero set is 6 (1 + 9 S12² v_r²)/v_r
+    ≥ 12 for every v_r ≤ 0.5: the zero of h2's denominator is outside Ψ (floats, a grid)."""
+    for v in np.linspace(0.01, 0.5, 50):
+        for s12 in np.linspace(-2, 2, 41):
+            s11 = -(1 + (3 * s12 * v)**2) / (3 * v)
+            assert abs(_heading_gain(3.0, v, s11, s12)) < 1e-9
+            assert 3 * 3 * 2 * abs(s11) >= 12 - 1e-9
 
 
 @pytest.mark.parametrize("psi, expected", [
@@ -210,13 +228,13 @@ def test_remark4_flips_for_a_set_that_controls_k1_v_r_S11(psi, expected):
     assert f.verdict == expected != REGISTRY["remark4"].expect, f.evidence
 
 
-def test_remark4_refutes_a_still_wrong_set_with_the_search_counterexample():
-    """Ψ = {k1 k2 k3 v_r |S11| < 1} is also wrong; the clean point is outside it, so the
-    search's counterexample is reported — and it is inside Ψ on the zero set (floats)."""
+def test_remark4_refutes_a_still_wrong_set_at_v_r_half():
+    """Ψ = {k1 k2 k3 v_r |S11| < 1} is also wrong; the clean point at v_r = 0.5 moves with Ψ
+    (k3 solved so that Ψ's quantity is 1/2) and is inside it on the zero set (floats)."""
     f = check_remark4(psi=REMARK4_PSI * v_r)
     assert f.verdict == Verdict.REFUTED, f.evidence
     c = f.counterexample
-    assert c and "S11" not in c          # S11 is fixed by the zero set, not reported
-    s11 = -(1 + (c["k1"] * c["S12"] * c["v_r"])**2) / (c["k1"] * c["v_r"])
-    assert abs(_heading_gain(c["k1"], c["v_r"], s11, c["S12"])) < 1e-12
-    assert c["k1"] * c["k2"] * c["k3"] * c["v_r"] * abs(s11) < 1
+    assert c["v_r"] == 0.5 and c["k1"] == 3.0 and c["k2"] == 3.0
+    assert abs(_heading_gain(c["k1"], c["v_r"], c["S11"], c["S12"])) < 1e-12
+    assert c["k1"] * c["k2"] * c["k3"] * c["v_r"] * abs(c["S11"]) < 1
+    assert f.refutes(c)

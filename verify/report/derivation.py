@@ -356,6 +356,25 @@ display(Text(" → ".join(f"{d.symbol} ({d.eq[2:]})" for d in chain),
 checks.run("remark2")
 
 # %% [markdown]
+# ### The assembled controller against the printed equations
+#
+# The chain above is what the simulator and the generated C code run. Each assembled
+# quantity, with the chain substituted down to the controller's inputs (measurements,
+# reference, controller state, gains), is compared with the paper's printed form, typed
+# once from the text in `symbolic/printed.py`: $\bar{x}_2$, the laws (15), the filter rates
+# (16), (23), $S_2$ (17), $\bar{x}_3$ (21), (22), $S_3$ (24), $u$ (26), (27), and the
+# e-modification and projection laws of Remark 6. The CasADi Functions the simulator
+# compiles are then evaluated at seeded random points against the SymPy chain
+# (`translation`), and the initial filter states the simulator builds are checked against
+# (16) and (23): $x_{2f}(0) = \bar{x}_2(0)$, $x_{3f}(0) = \bar{x}_3(0)$, i.e.
+# $y_2(0) = y_3(0) = 0$.
+
+# %%
+checks.run("eq14-xbar2", "eq15-laws", "eq16-x2f", "eq17-S2", "eq21-xbar3", "eq22-law",
+           "eq23-x3f", "eq24-S3", "eq26-u", "eq27-law", "remark6-laws", "translation",
+           "eq16-initial", "eq23-initial")
+
+# %% [markdown]
 # ## III-B. Stability analysis, (28)–(39)
 #
 # ### (28)–(32) Boundary-layer errors
@@ -441,6 +460,17 @@ checks.run("eq36-sin", "eq36")
 checks.run("eq37", "eq37-young", "eq37-cs", "eq38")
 
 # %% [markdown]
+# ### After (38): do $p_1$, $p_2$ exist?
+#
+# The proof bounds $\|\Xi_1\| \leq p_1$ on $A_1$ and $\|\Xi_2\| \leq p_2$ on $A_2$ "since
+# $A_1$, $A_2$ are compact" and $\Xi_1$, $\Xi_2$ continuous. But $\Xi_1 = -\dot{\bar{x}}_2$
+# contains $h_2$, whose denominator vanishes on a surface of $(S_{11}, S_{12})$; the level
+# set $\{V \leq \mu\}$ reaches that surface once $\mu$ exceeds a threshold $\mu^*$.
+
+# %%
+checks.run("eq38-p1p2")
+
+# %% [markdown]
 # ### (39) The bound on $\dot{V}$ and the proof of Theorem 1
 #
 # Adding (36) and (38) and bounding the cross terms by their absolute values, then (with
@@ -467,6 +497,20 @@ checks.run("eq39-abs", "eq39-young", "eq39-gains", "eq39-Vp", "eq39-zeta", "eq39
            "theorem1")
 
 # %% [markdown]
+# ### Theorem 1 for this report's scenario
+#
+# The theorem needs a level $\mu$ with $V(0) \leq \mu$, $\mu < \mu^*$ (so that $p_1$, $p_2$
+# exist) and $\zeta > \varepsilon/2(\mu - V_p)$ on $V = \mu$. With the scenario's numbers
+# (`dsclab check --scenario`): $V(0)$ term by term at the initial state the simulator builds,
+# $\mu^*$, the largest $\zeta$ and the smallest $\varepsilon$, and whether such a $\mu$ exists.
+
+# %%
+from dsclab.verify.studies.theorem1 import theorem1_for_scenario
+
+display(Text(theorem1_for_scenario(scenario).to_table(),
+             title=f"Theorem 1 for the scenario {scenario.name!r}"))
+
+# %% [markdown]
 # ### Remarks 4–6
 #
 # **Remark 4.** $h_2$ in (14) is well defined for all $t \geq 0$: on
@@ -479,10 +523,12 @@ checks.run("eq39-abs", "eq39-young", "eq39-gains", "eq39-Vp", "eq39-zeta", "eq39
 # $\varepsilon$ and reduces $\varepsilon/\zeta$.
 #
 # **Remark 6.** An e-modification or a projection can replace the σ-modification of (15),
-# (22), (27) (compared over a long run in Section IV below).
+# (22), (27) (compared over a long run in Section IV below). The checks ask what the
+# adaptation part of $\dot{V}$ becomes with each law of the chain, and whether (39) still
+# follows.
 
 # %%
-checks.run("remark4", "remark5")
+checks.run("remark4", "remark5", "remark6-emod", "remark6-projection")
 
 # %% [markdown]
 # ## IV. Simulations

@@ -48,6 +48,7 @@ from .notebook import (
     VERDICT_STYLE,
     check_card_html,
     check_table_html,
+    record_differences,
     verdict_badge,
 )
 
@@ -444,11 +445,11 @@ def _summary(records: Sequence[Mapping[str, Any]]) -> str:
         f'<span class="count">{n}</span>{verdict_badge(v)}</a>'
         for v, n in counts.items() if n and v in VERDICT_STYLE)
     findings = [r for r in records if r.get("verdict") != "holds"]
-    differ = [r for r in records if r.get("expected") not in (None, r.get("verdict"))]
+    differ = [r for r in records if record_differences(r)]
     warn = ""
     if differ:
         warn = ('<p class="differs-summary" style="color:#a40e26;font-weight:700">'
-                f'{len(differ)} verdict(s) differ from the ones recorded in the registry: '
+                f'{len(differ)} check(s) differ from their records in symbolic/expected.toml: '
                 + ", ".join(f'<a href="#check-{html.escape(str(r["id"]))}">'
                             f'{html.escape(str(r["id"]))}</a>' for r in differ) + "</p>")
     table = (check_table_html(findings, caption="What the checks find (every verdict other "

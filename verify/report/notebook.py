@@ -45,6 +45,7 @@ __all__ = [
     "CHECK_MIME", "TABLE_MIME", "VERDICT_STYLE", "VERDICT_ORDER", "latex", "latex_name",
     "Equation", "Note", "Text", "Picture", "CheckCard", "CheckTable", "CheckLog", "display",
     "show", "feature", "check_card_html", "check_table_html", "verdict_badge", "check_record",
+    "record_differences",
     "tracking_table", "needs_duration",
 ]
 
@@ -323,6 +324,29 @@ def _counterexample_text(cex: Mapping[str, Any] | None) -> str:
                      for k, v in cex.items())
 
 
+def record_differences(record: Mapping[str, Any]) -> list[str]:
+    """What differs from ``symbolic/expected.toml`` in a check record, one line each.
+
+    Reads the record's ``differences`` (field, expected, got, note), and compares
+    ``verdict`` with ``expected`` (a record edited after the run keeps its old list).
+
+    Examples
+    --------
+    >>> record_differences({'verdict': 'holds', 'differences': [{'field': 'condition',
+    ...     'expected': 'x > 0', 'got': 'x >= 0', 'note': ''}]})
+    ['condition: expected x > 0, got x >= 0']
+    >>> record_differences({'verdict': 'refuted', 'expected': 'holds'})
+    ['verdict: expected holds, got refuted']
+    """
+    diffs = list(record.get("differences") or [])
+    expected = record.get("expected")
+    if (expected is not None and expected != record.get("verdict")
+            and not any(d.get("field") == "verdict" for d in diffs)):
+        diffs.insert(0, {"field": "verdict", "expected": expected, "got": record.get("verdict")})
+    return [f"{d.get('field')}: expected {d.get('expected')}, got {d.get('got')}"
+            + (f" ({d['note']})" if d.get("note") else "") for d in diffs]
+
+
 def check_card_html(record: Mapping[str, Any]) -> str:
     """The HTML card of one check: verdict, id, claim, then method, condition, corrected
     form, counterexample and evidence; ``id="check-<id>"``, ``data-verdict`` set.
@@ -334,16 +358,14 @@ def check_card_html(record: Mapping[str, Any]) -> str:
     ...                         'counterexample': {'r': 1.5}, 'seconds': 0.1})
     >>> 'id="check-eq6"' in card, 'data-verdict="refuted"' in card, 'r = 1.5' in card
     (True, True, True)
-    >>> 'expected holds' in card
+    >>> 'verdict: expected holds, got refuted' in card
     True
     """
     verdict = str(record.get("verdict", "error"))
     fg, bg, _ = VERDICT_STYLE.get(verdict, VERDICT_STYLE["error"])
     cid = str(record.get("id", "?"))
-    expected = record.get("expected")
-    differs = (f' <span class="differs">differs from the recorded verdict: expected '
-               f'{html.escape(str(expected))}</span>'
-               if expected is not None and expected != verdict else "")
+    differs = "".join(f' <span class="differs">differs from symbolic/expected.toml: '
+                      f'{html.escape(d)}</span>' for d in record_differences(record))
     secs = record.get("seconds")
     secs = f'<span class="secs">{float(secs):.2f} s</span>' if isinstance(secs, (int, float)) else ""
     rows = []
@@ -415,8 +437,7 @@ class CheckCard:
     def _repr_mimebundle_(self, include=None, exclude=None):
         r = self.record
         lines = [f"{r.get('id')}: {r.get('verdict')} — {r.get('claim', '')}"]
-        if r.get("expected") not in (None, r.get("verdict")):
-            lines.append(f"  ! differs from the recorded verdict: expected {r['expected']}")
+        lines += [f"  ! differs from symbolic/expected.toml: {d}" for d in record_differences(r)]
         for key in ("condition", "corrected", "counterexample", "evidence"):
             value = r.get(key)
             text = _counterexample_text(value) if key == "counterexample" else value

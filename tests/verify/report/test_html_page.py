@@ -110,8 +110,8 @@ def test_changing_a_verdict_changes_what_the_report_shows():
     after = render_html(mutated)
     assert after != before
     card = re.search(r'<div class="check" id="check-eq6".*?</dl></div>', after, re.S).group(0)
-    assert 'data-verdict="refuted"' in card and "expected holds" in card
-    assert "differ from the ones recorded" in after and "differ from the ones recorded" not in before
+    assert 'data-verdict="refuted"' in card and "verdict: expected holds, got refuted" in card
+    assert "differ from their records" in after and "differ from their records" not in before
     chips = re.search(r'<div class="chips">.*?</div>', after, re.S).group(0)
     assert '<span class="count">2</span>' in chips      # two refuted now
 

@@ -69,9 +69,9 @@ def test_a_mutated_expression_changes_the_card():
     assert rec["verdict"] == "refuted"
     card = nbk.check_card_html(rec)
     assert 'data-verdict="refuted"' in card
-    assert "counterexample" in card and "expected holds" in card
+    assert "counterexample" in card and "verdict: expected holds, got refuted" in card
     text = nbk.CheckCard(rec)._repr_mimebundle_()[0]["text/plain"]
-    assert "refuted" in text and "differs from the recorded verdict" in text
+    assert "refuted" in text and "differs from symbolic/expected.toml" in text
 
 
 def test_check_table_lists_records_with_verdict_colours():
