@@ -27,7 +27,6 @@ Examples
 
 from __future__ import annotations
 
-from functools import lru_cache
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -36,7 +35,7 @@ import sympy as sp
 from . import printed
 from . import signals as sg
 from .checking import Finding, Verdict, check
-from .closed_loop import assemble, chain_map
+from .closed_loop import assemble
 from .controller import CONTROLLER_INPUTS
 from .symbols import ADAPTATION, k1, u1, u2, v_r
 from .virtual_control import eq14_alpha2

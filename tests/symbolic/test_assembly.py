@@ -17,7 +17,7 @@ import sympy as sp
 from dsclab.symbolic import assembly, printed
 from dsclab.symbolic import signals as sg
 from dsclab.symbolic.checking import REGISTRY, Verdict, run_check
-from dsclab.symbolic.closed_loop import assemble, chain_map
+from dsclab.symbolic.closed_loop import chain_map
 from dsclab.symbolic import symbols as s
 
 IDS = ["eq14-xbar2", "eq15-laws", "eq16-x2f", "eq17-S2", "eq21-xbar3", "eq22-law", "eq23-x3f",

@@ -1,7 +1,6 @@
 """Remark 6 checks: e-modification and projection in the proof of Theorem 1."""
 
 import sympy as sp
-import pytest
 
 from dsclab.symbolic.adaptation import remark6_leakage
 from dsclab.symbolic.checking import Verdict

@@ -4,12 +4,10 @@ import math
 
 import numpy as np
 import pytest
-import sympy as sp
 
 from dsclab.design.scenario import Initial, Scenario
 from dsclab.design.schedule import Schedule
 from dsclab.symbolic.checking import Verdict
-from dsclab.symbolic.lyapunov import a4
 from dsclab.symbolic.stability import a_sym, delta3, delta4, epsilon, zeta_bounds
 from dsclab.symbolic.symbols import GAINS
 from dsclab.verify.studies.theorem1 import (reference_speed_range, theorem1_for_scenario,
