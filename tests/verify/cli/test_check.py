@@ -148,3 +148,17 @@ def test_scenario_json_and_bad_scenario(tmp_path, capsys):
     assert main(["check", "--scenario", "paper", "--write-expected",
                  str(tmp_path / "e.toml")]) == 2
     assert "--scenario" in capsys.readouterr().err
+
+
+def test_a_changed_counterexample_in_the_code_under_the_same_verdict_exits_1(monkeypatch,
+                                                                            capsys):
+    """Only remark4's counterexample moves (its operating point v_r = 0.4 instead of 0.5):
+    the verdict stays 'refuted', the shipped record differs, `dsclab check` exits 1."""
+    import dsclab.symbolic.virtual_control as vc
+    point = dict(vc.SECTION4_POINT)
+    point[vc.v_r] = vc.sp.Rational(2, 5)
+    monkeypatch.setattr(vc, "SECTION4_POINT", point)
+    assert main(["check", "--only", "remark4", "--format", "json"]) == 1
+    (entry,) = json.loads(capsys.readouterr().out)["checks"]
+    assert entry["verdict"] == entry["expected"] == "refuted"
+    assert {d["field"] for d in entry["differences"]} == {"counterexample"}
