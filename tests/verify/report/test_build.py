@@ -154,7 +154,7 @@ def test_a_changed_verdict_changes_the_page(built):
     after = render_html(mutated)
     assert 'id="check-eq36" data-check="eq36" data-verdict="holds"' in page
     assert 'id="check-eq36" data-check="eq36" data-verdict="refuted"' in after
-    assert "S11 = 0.5" in after and "differ from the ones recorded" in after
+    assert "S11 = 0.5" in after and "differ from their records" in after
     table = re.search(r'<div id="all-checks-table">.*?</table>', after, re.S).group(0)
     assert re.search(r'<tr class="v-refuted" data-verdict="refuted"[^>]*><td><code>'
                      r'<a href="#check-eq36">', table)
