@@ -28,10 +28,11 @@ import sympy as sp
 from . import signals as sg
 from .checking import Finding, Verdict, check, evaluate, fmt, inequality
 from .closed_loop import chain_map
-from .signals import S11, S12
-from .stability import mu
 from .section4 import SECTION4_GAINS, SECTION4_PHYSICAL, SECTION4_VR_MAX
+from .signals import S12
+from .stability import mu
 from .symbols import k1, r, v_r
+from .virtual_control import h2_zero_set
 
 __all__ = ["V_R_MAX", "h2_denominator", "Threshold", "threshold", "check_eq38_p1p2",
            "SECTION4"]
@@ -48,6 +49,7 @@ def h2_denominator() -> sp.Expr:
 
     Examples
     --------
+    >>> from dsclab.symbolic.signals import S11
     >>> h2_denominator().subs(S11, 0)
     1
     """
@@ -92,9 +94,7 @@ def threshold(denominator: sp.Expr | None = None) -> Threshold:
     40/27
     """
     g = h2_denominator() if denominator is None else denominator
-    num = sp.numer(sp.together(g))
-    zeros = [z for z in sp.solve(num, S11) if z.is_real is not False]
-    zeros = [z for z in zeros if not z.has(sp.I)]
+    zeros = h2_zero_set(g)
     if not zeros:
         return Threshold(None, None, None, None, f"{fmt(g)} has no real zero in S11")
     z = sp.simplify(zeros[0])

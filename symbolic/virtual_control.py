@@ -37,7 +37,7 @@ from .symbols import (ahat1, ahat2, ahat3, delta1, k1, k2, k3, k4, omega_r,
 __all__ = [
     "eq14_alpha2", "eq14_alpha2_integral", "eq14_h1", "eq14_h2", "eq14_xbar2",
     "eq21_xbar3", "eta", "REMARK4_PSI", "check_eq14_alpha2", "check_eq36_sin", "check_eq14_h2",
-    "check_remark4", "SECTION4_POINT",
+    "check_remark4", "SECTION4_POINT", "h2_zero_set",
 ]
 
 #: Integration variable of α2 in (14).
@@ -172,9 +172,17 @@ def check_eq36_sin(*, rhs: sp.Expr | None = None) -> Finding:
     return identity(_sinc_as_ratio(lhs), _sinc_as_ratio(rhs), what="sin S̄13 − (−sin φ + S13 α2)")
 
 
-def _h2_zero_set(gain: sp.Expr) -> list[sp.Expr]:
-    """The real values of S11 where the heading gain of (13) vanishes."""
-    return [z for z in sp.solve(sp.together(gain).as_numer_denom()[0], S11) if z.is_real is not False]
+def h2_zero_set(gain: sp.Expr) -> list[sp.Expr]:
+    """The values of S11 (not provably non-real) where the heading gain of (13) vanishes.
+
+    Examples
+    --------
+    >>> from dsclab.symbolic.error_surfaces import eq13_heading_gain
+    >>> h2_zero_set(eq13_heading_gain())
+    [-S12**2*k1*v_r - 1/(k1*v_r)]
+    """
+    return [z for z in sp.solve(sp.together(gain).as_numer_denom()[0], S11)
+            if z.is_real is not False and not z.has(sp.I)]
 
 
 def _positive(expr: sp.Expr) -> bool:
@@ -198,7 +206,7 @@ def check_eq14_h2(*, gain: sp.Expr | None = None) -> Finding:
     ('holds if', 0.5, 'S11 > -S12**2*k1*v_r - 1/(k1*v_r)')
     """
     gain = eq13_heading_gain() if gain is None else gain
-    zeros = _h2_zero_set(gain)
+    zeros = h2_zero_set(gain)
     if not zeros:
         return Finding(Verdict.HOLDS, f"{fmt(gain)} has no real zero in S11 (it is "
                                       f"{fmt(sp.simplify(gain.subs(S11, 0)))} at S11 = 0)")
@@ -292,7 +300,7 @@ def check_remark4(*, psi: sp.Expr | None = None) -> Finding:
     ('refuted', ['S11', 'S12', 'k1', 'k2', 'k3', 'v_r'])
     """
     psi = REMARK4_PSI if psi is None else psi
-    zero = sp.simplify(_h2_zero_set(eq13_heading_gain())[0])
+    zero = sp.simplify(h2_zero_set(eq13_heading_gain())[0])
     on_zero = sp.simplify(psi.subs(S11, zero))          # Ψ's quantity where h2 blows up
     slack = sp.simplify(on_zero - 1)                     # must be ≥ 0 for Ψ to avoid the zero
     f = inequality(slack, certificate=[slack] if slack.is_nonnegative else None,
