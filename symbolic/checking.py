@@ -42,6 +42,8 @@ from typing import Callable, Iterable, Mapping, Sequence
 import numpy as np
 import sympy as sp
 
+from .refutation import any_entry, differs_at, identity_refutes, slack_refutes
+
 __all__ = [
     "Verdict", "Finding", "CheckSpec", "CheckResult", "REGISTRY", "check", "run_check",
     "execute_check",
@@ -388,38 +390,6 @@ def _numeric_identity(diff: sp.Expr, scale: sp.Expr, *, trials: int, seed: int,
     return None, worst, n
 
 
-def _pointwise(exprs: Sequence[sp.Expr], test: Callable[..., bool]
-               ) -> Callable[[Mapping[str, float]], bool]:
-    """``point → bool``: ``test(*values of exprs)`` at a point given as symbol name → value;
-    False when the point lacks a symbol or the expressions cannot be evaluated there."""
-    syms = sorted(set().union(*(sp.sympify(e).free_symbols for e in exprs)),
-                  key=lambda s: s.name)
-    compiled = []
-
-    def refutes(point: Mapping[str, float]) -> bool:
-        try:
-            args = [float(point[s.name]) for s in syms]
-            if not compiled:
-                compiled.append(sp.lambdify(syms, list(exprs), modules="mpmath"))
-            vals = [complex(v) for v in compiled[0](*args)]
-            return all(np.isfinite(v) for v in vals) and bool(test(*vals))
-        except Exception:  # noqa: BLE001 - a point the claim cannot be evaluated at
-            return False
-
-    return refutes
-
-
-def _identity_refutes(diff: sp.Expr, scale: sp.Expr, rtol: float):
-    """|diff| > rtol·max(|scale|, 1) at the point."""
-    return _pointwise([diff, scale], lambda d, s: abs(d) / max(abs(s), 1.0) > rtol)
-
-
-def _slack_refutes(expr: sp.Expr, atol: float):
-    """A real slack < −atol at the point."""
-    return _pointwise([expr], lambda v: abs(v.imag) <= 1e-12 * max(1.0, abs(v.real))
-                      and v.real < -atol)
-
-
 def identity(lhs, rhs, *, trials: int = 200, seed: int = 0, rtol: float = 1e-9,
              sampler=None, what: str = "lhs − rhs") -> Finding:
     """Check ``lhs == rhs``: symbolically, else by seeded random trials.
@@ -442,7 +412,7 @@ def identity(lhs, rhs, *, trials: int = 200, seed: int = 0, rtol: float = 1e-9,
     """
     diff = sp.sympify(lhs) - sp.sympify(rhs)
     scale = sp.Abs(sp.sympify(lhs)) + sp.Abs(sp.sympify(rhs))
-    refutes = _identity_refutes(diff, scale, rtol)
+    refutes = identity_refutes(diff, scale, rtol)
     if diff != 0 and diff.free_symbols:   # cheap screen: a false identity fails at once
         cex, worst, _ = _numeric_identity(diff, scale, trials=4, seed=seed, rtol=rtol,
                                           sampler=sampler)
@@ -476,7 +446,7 @@ def matrix_identity(lhs: sp.Matrix, rhs: sp.Matrix, **options) -> Finding:
     if lhs.shape != rhs.shape:
         return Finding(Verdict.REFUTED, f"shapes differ: {lhs.shape} vs {rhs.shape}",
                        refutes=lambda point: True)
-    weakest, refutes = None, _any_entry(lhs, rhs, options.get("rtol", 1e-9))
+    weakest, refutes = None, any_entry(lhs, rhs, options.get("rtol", 1e-9))
     for idx in range(len(lhs)):
         i, j = divmod(idx, lhs.shape[1])
         f = identity(lhs[idx], rhs[idx], what=f"entry ({i + 1},{j + 1}) of lhs − rhs", **options)
@@ -488,36 +458,6 @@ def matrix_identity(lhs: sp.Matrix, rhs: sp.Matrix, **options) -> Finding:
         return replace(weakest, refutes=refutes)
     return Finding(Verdict.HOLDS, f"every entry of lhs − rhs ({lhs.shape[0]}×{lhs.shape[1]}) "
                                   "simplifies to 0", refutes=refutes)
-
-
-def differs_at(lhs, rhs, *, rtol: float = 1e-9) -> Callable[[Mapping[str, float]], bool]:
-    """A ``refutes`` for the claim ``lhs = rhs`` (expressions or matrices of one shape).
-
-    The point maps symbol names to numbers; it refutes the claim when some entry of
-    ``lhs − rhs`` exceeds ``rtol`` relative to ``max(|lhs| + |rhs|, 1)`` there (the test
-    of :func:`identity`).  An entry the point does not determine does not refute.
-
-    Examples
-    --------
-    >>> x = sp.Symbol('x')
-    >>> f = differs_at(2 * x, x + x + sp.Integer(1) / 10**12)
-    >>> f({'x': 1.5}), differs_at(2 * x, 3 * x)({'x': 1.0}), differs_at(2 * x, 3 * x)({})
-    (False, True, False)
-    """
-    lhs = lhs if isinstance(lhs, sp.MatrixBase) else sp.Matrix([lhs])
-    rhs = rhs if isinstance(rhs, sp.MatrixBase) else sp.Matrix([rhs])
-    if lhs.shape != rhs.shape:
-        return lambda point: True
-    return _any_entry(lhs, rhs, rtol)
-
-
-def _any_entry(lhs: sp.Matrix, rhs: sp.Matrix, rtol: float
-               ) -> Callable[[Mapping[str, float]], bool]:
-    """``point → bool``: some entry of lhs − rhs is refuted there (the identity's test)."""
-    entries = [_identity_refutes(sp.sympify(a) - sp.sympify(b),
-                                 sp.Abs(sp.sympify(a)) + sp.Abs(sp.sympify(b)), rtol)
-               for a, b in zip(lhs, rhs)]
-    return lambda point: any(entry(point) for entry in entries)
 
 
 def nonnegative_certificate(slack: sp.Expr, terms: Sequence[sp.Expr], *,
@@ -591,7 +531,7 @@ def inequality(slack: sp.Expr, *, certificate: Sequence[sp.Expr] | None = None,
     """
     slack = sp.sympify(slack)
     expr = slack.subs(numeric_subs) if numeric_subs else slack
-    refutes = _slack_refutes(expr, atol)
+    refutes = slack_refutes(expr, atol)
     why = ""
     if certificate is not None:
         rest = sp.expand(slack - sp.Add(*certificate))
