@@ -11,6 +11,7 @@ import importlib
 import itertools
 import math
 import pkgutil
+import re
 from types import SimpleNamespace
 
 import casadi as ca
@@ -33,10 +34,12 @@ def _collect_eq_functions() -> dict[str, object]:
     """name → function, for every public callable named ``eq*`` in a symbolic module's ``__all__``."""
     found: dict[str, object] = {}
     for info in pkgutil.iter_modules(symbolic.__path__):
+        if info.name == "printed":   # the paper's forms restated for the assembly checks, which
+            continue                 # compare them with the chain (tests/symbolic/test_assembly.py)
         module = importlib.import_module(f"{symbolic.__name__}.{info.name}")
         for name in getattr(module, "__all__", ()):
             obj = getattr(module, name)
-            if name.startswith("eq") and callable(obj):
+            if re.match(r"eq\d", name) and callable(obj):   # equation-tagged: eq<number>_…
                 assert found.get(name, obj) is obj, f"two different functions named {name}"
                 found[name] = obj
     return dict(sorted(found.items()))
@@ -53,6 +56,9 @@ SKIPPED = {
     # (test_integral_is_refused); its closed form eq14_alpha2 is tested here and against
     # quadrature in tests/design/test_functions.py.
     "eq14_alpha2_integral": sp.Integral,
+    # V̇2 along the closed loop with the change of variables it is written in, (V2dot, {F1, F2}):
+    # a derivation for check eq37 (tests/symbolic/test_lyapunov.py), not a law the simulator runs.
+    "eq37_V2dot_derived": tuple,
 }
 
 TRANSLATED = [name for name in EQ_FUNCTIONS if name not in SKIPPED]
