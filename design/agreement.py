@@ -149,7 +149,7 @@ def _worst(got: np.ndarray, ref: np.ndarray, blocks) -> tuple[float, str, int]:
         g, r = got[sl], ref[sl]
         tol = RTOL * np.abs(r) + RTOL * max(1.0, float(np.max(np.abs(r))))
         with np.errstate(invalid="ignore"):
-            ratio = np.where(np.isfinite(g), np.abs(g - r) / tol, np.inf)
+            ratio = np.where(np.isfinite(g) & np.isfinite(r), np.abs(g - r) / tol, np.inf)
         j = int(np.argmax(ratio))
         if ratio[j] > worst[0]:
             worst = (float(ratio[j]), name, j)
@@ -242,12 +242,7 @@ def _initial_samples(rng, points):
 
 def _chain_expr(symbols, chain):
     """The chain's definitions of ``symbols`` expanded into controller inputs (``chain`` or the real one)."""
-    if chain is None:
-        return [assemble(s) for s in symbols]
-    expanded: dict = {}
-    for sym, definition in chain.items():
-        expanded[sym] = sp.sympify(definition).xreplace(expanded)
-    return [expanded[s] for s in symbols]
+    return [assemble(s, chain=chain) for s in symbols]
 
 
 def _initial_check(which: str, *, initial_state, chain, points: int, seed: int) -> Finding:

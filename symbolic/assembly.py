@@ -289,6 +289,8 @@ def compare(chain_side: sp.Matrix, printed_side: sp.Matrix, *, what: str,
             margin = refutes.margin(point)
         except (ZeroDivisionError, ValueError, TypeError, OverflowError):
             continue
+        if not np.isfinite(margin):            # not evaluable here: not evidence either way
+            continue
         n += 1
         worst = max(worst, margin)
         if margin > RTOL:
@@ -297,6 +299,10 @@ def compare(chain_side: sp.Matrix, printed_side: sp.Matrix, *, what: str,
                            f"seed {seed}) the chain's form and the printed one (α2 as the exact "
                            f"integral) differ by {margin:.3g} relative (> {RTOL:g})",
                            counterexample={k: point[k] for k in names}, refutes=refutes)
+    if n < TRIALS // 2:                        # too few evaluable points to support anything
+        return Finding(Verdict.ERROR, f"{what}: no symbolic proof ({'; '.join(unproved)}) and "
+                                      f"only {n} of {TRIALS} seeded points could be evaluated",
+                       refutes=refutes)
     return Finding(Verdict.NUMERIC_ONLY,
                    f"{what}: no symbolic proof ({'; '.join(unproved)}); {n} seeded points "
                    f"(seed {seed}) agree, worst relative difference {worst:.3g} ≤ {RTOL:g}",

@@ -37,7 +37,7 @@ from .symbols import (X2, X3, R, ahat1, ahat2, ahat3, ahat4, gamma1,
                       m12, omega_r, r, sigma1, sigma2, v_r, x21, x22)
 
 __all__ = [
-    "a1", "a2", "a3", "a4", "eq34_V1", "eq35_V2", "eq36_V1dot_printed", "check_eq36",
+    "a1", "a2", "a3", "a4", "unknown_constants", "eq34_V1", "eq35_V2", "eq36_V1dot_printed", "check_eq36",
     "ERRORS", "resolve", "in_errors", "plant_P", "eq36_V1dot_derived", "with_chain_x2",
     "compare",
 ]
@@ -51,6 +51,24 @@ _S2 = sp.Matrix([S21, S22])
 _S3 = sp.Matrix([S31, S32])
 _y2 = sp.Matrix([y21, y22])
 _y3 = sp.Matrix([y31, y32])
+
+
+def unknown_constants(physical: Mapping[sp.Symbol, float]) -> dict[sp.Symbol, float]:
+    """a1 = 1/r, a2 = R/r, a3 = ‖W1‖², a4 = ‖W2‖² (W1, W2 of (19), (20)) at physical values.
+
+    Examples
+    --------
+    >>> from dsclab.symbolic.section4 import SECTION4_PHYSICAL
+    >>> from dsclab.symbolic.symbols import PHYSICAL
+    >>> v = unknown_constants({p: SECTION4_PHYSICAL[p.name] for p in PHYSICAL})
+    >>> round(v[a2], 6), round(v[a4], 4)
+    (5.0, 15.6346)
+    """
+    from .regressors import eq19_W1, eq20_W2
+    phys = dict(physical)
+    return {a1: float(a1.subs(phys)), a2: float(a2.subs(phys)),
+            a3: float(sum(w**2 for w in eq19_W1()).subs(phys)),
+            a4: float(sum(w**2 for w in eq20_W2()).subs(phys))}
 
 
 def _dot(a: sp.Matrix, b: sp.Matrix) -> sp.Expr:
@@ -70,9 +88,9 @@ _LAW_SIGNALS = (sg.ahat1dot, sg.ahat2dot, sg.ahat3dot, sg.ahat4dot)
 def resolve(adaptation: str = "sigma", chain: Mapping | None = None) -> dict | None:
     """The chain a check reads: ``chain`` if given, else the simulator's chain for ``adaptation``.
 
-    None stands for the σ-modification chain ``chain_map()`` (the helpers of
-    :mod:`~dsclab.symbolic.error_surfaces` then use :mod:`~dsclab.symbolic.closed_loop`'s
-    cached pieces); other kinds give ``chain_map(adaptation)``.
+    None stands for the σ-modification chain ``chain_map()``, so that the functions of
+    :mod:`~dsclab.symbolic.closed_loop` reuse the pieces they cached for it (a dict would be
+    a new cache key); other kinds give ``chain_map(adaptation)``.
 
     Examples
     --------

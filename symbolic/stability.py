@@ -57,13 +57,10 @@ def section4_a() -> dict[str, float]:
     >>> round(section4_a()["a2"], 6)
     5.0
     """
-    from .regressors import eq19_W1, eq20_W2
+    from .lyapunov import unknown_constants   # lyapunov imports the chain's checks
     from .symbols import PHYSICAL
-    pt = {p: SECTION4_PHYSICAL[p.name] for p in PHYSICAL}
-    w1 = [float(e.subs(pt)) for e in eq19_W1()]
-    w2 = [float(e.subs(pt)) for e in eq20_W2()]
-    return {"a1": 1 / SECTION4_PHYSICAL["r"], "a2": SECTION4_PHYSICAL["R"] / SECTION4_PHYSICAL["r"],
-            "a3": sum(v * v for v in w1), "a4": sum(v * v for v in w2)}
+    values = unknown_constants({p: SECTION4_PHYSICAL[p.name] for p in PHYSICAL})
+    return dict(zip(("a1", "a2", "a3", "a4"), values.values()))
 
 
 def _sign_cases(expr: sp.Expr, variables: Sequence[sp.Symbol]):

@@ -340,3 +340,4 @@ def test_readme_findings_table_agrees_with_the_expected_file():
     records = load_expected()
     want = {cid: rec.verdict.value for cid, rec in records.items() if rec.verdict.value != "holds"}
     assert dict(rows) == want
+

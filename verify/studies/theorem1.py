@@ -45,7 +45,7 @@ from ...symbolic.checking import Verdict
 from ...symbolic.compact_sets import V_R_MAX, threshold
 from ...symbolic.dynamics import eq2_m11, eq2_m12
 from ...symbolic.lyapunov import a1, a2, a3, a4, eq34_V1, eq35_V2
-from ...symbolic.regressors import eq19_W1, eq20_W2
+from ...symbolic.lyapunov import unknown_constants as lyapunov_constants
 from ...symbolic.stability import (delta3, delta4, epsilon, k2s, k3s, k4s, k5s, tau2s, tau3s,
                                    zeta_bounds, a_sym)
 from ...symbolic.symbols import (GAINS, PHYSICAL, ahat1, ahat2, ahat3, ahat4, k1, m11, m12, r)
@@ -170,16 +170,14 @@ def unknown_constants(scenario: Scenario) -> dict[sp.Symbol, float]:
     >>> round(unknown_constants(Scenario.paper())[a4], 4)
     15.6346
     """
-    phys = dict(zip(PHYSICAL, scenario.physical.vector()))
-    W1, W2 = eq19_W1(), eq20_W2()
-    return {a1: float(a1.subs(phys)), a2: float(a2.subs(phys)),
-            a3: float(sum(w**2 for w in W1).subs(phys)), a4: float(sum(w**2 for w in W2).subs(phys))}
+    return lyapunov_constants(dict(zip(PHYSICAL, scenario.physical.vector())))
 
 
 def reference_speed_range(scenario: Scenario) -> tuple[float, float]:
     """(min, max) of |v_r(t)| over t ≥ 0 (the last segment's formula continues).
 
-    Each segment's extremes are at its ends or where cos(2πt/T) = ±1 inside it.
+    Each segment's extremes of v_r are at its ends or where cos(2πt/T) = ±1 inside it;
+    |v_r| reaches 0 in a segment whose v_r changes sign (it is continuous there).
 
     Examples
     --------
@@ -202,9 +200,9 @@ def reference_speed_range(scenario: Scenario) -> tuple[float, float]:
                 while k * half <= s.t_end:
                     ts.append(k * half)
                     k += 1
-        for t in ts:
-            v = abs(s.values(t)[0])
-            lo, hi = min(lo, v), max(hi, v)
+        signed = [s.values(t)[0] for t in ts]       # the segment's extremes of v_r
+        lo = min(lo, 0.0 if min(signed) <= 0.0 <= max(signed) else min(map(abs, signed)))
+        hi = max(hi, max(map(abs, signed)))
     return lo, hi
 
 
@@ -339,7 +337,8 @@ def theorem1_for_scenario(scenario: Scenario, *, mu: float | None = None) -> The
         evidence = "not covered: " + "; ".join(reasons)
     else:
         verdict = Verdict.HOLDS_IF
-        m = mu if mu is not None else mu_range[1] * 0.999 if math.isfinite(mu_range[1]) else \
+        m = mu if mu is not None else max(mu_range[0], mu_range[1] * 0.999) \
+            if math.isfinite(mu_range[1]) else \
             max(mu_range[0] * 2, 1.0)
         margin = 2 * zeta_max * _mu_minus_vp(m, k1v=k1v, r_=r_, v_min=v_min) - eps_min
         evidence = (f"covered if p1, p2 are small enough: μ ∈ [{mu_range[0]:.4g}, {mu_range[1]:.4g}) "
