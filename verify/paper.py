@@ -20,7 +20,8 @@ Output directory layout::
     DIR/sensitivity_local.txt, .json, tornado.png  d ln J / d ln p of every metric (reverse AD)
     DIR/remark5.txt, .json, .png        Remark 5: each piece swept alone, verdict per piece
     DIR/derivation.ipynb, .html         the derivation walked through, derived and checked
-    DIR/summary.txt                     what was run and what came out
+    DIR/summary.txt                     what was run and what came out, with a per-step timing table
+    DIR/paper.json                      the same timings, the machine and the date they were measured on
 
 Examples
 --------
@@ -34,8 +35,11 @@ Examples
 
 from __future__ import annotations
 
+import os
+import platform
 import time
 from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable
 
@@ -44,7 +48,7 @@ from ..design.scenario import Scenario
 from .run import RunResult, run_simulation, write_json
 
 __all__ = ["PaperContext", "PaperResult", "PAPER_STEPS", "run_paper", "paper_sweep_step",
-           "paper_remark5_step", "paper_report_step"]
+           "paper_remark5_step", "paper_report_step", "machine_description", "timing_table"]
 
 
 @dataclass
@@ -227,18 +231,67 @@ PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
 ]
 
 
+def machine_description() -> dict[str, object]:
+    """Where timings were measured: processor, cores, OS, Python (for ``paper.json``).
+
+    Examples
+    --------
+    >>> sorted(machine_description())
+    ['cores', 'processor', 'python', 'system']
+    """
+    proc = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            names = [ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")]
+        proc = names[0] if names else proc
+    except OSError:
+        pass
+    return {"processor": proc, "cores": os.cpu_count() or 1,
+            "system": f"{platform.system()} {platform.release()}",
+            "python": platform.python_version()}
+
+
 @dataclass
 class PaperResult:
-    """What :func:`run_paper` did."""
+    """What :func:`run_paper` did.
+
+    Attributes
+    ----------
+    out, files, lines
+        The output directory, the files written (name → path) and the summary text.
+    seconds
+        Wall time of the whole job.
+    steps
+        ``(step name, seconds)`` in the order of :data:`PAPER_STEPS`.
+    """
 
     out: Path
     files: dict[str, Path]
     lines: list[str]
     seconds: float
+    steps: list[tuple[str, float]] = field(default_factory=list)
 
     def report(self) -> str:
         """The summary text (also written to ``DIR/summary.txt``)."""
         return "\n".join(self.lines)
+
+
+def timing_table(steps: list[tuple[str, float]], total: float) -> list[str]:
+    r"""The per-step timing lines printed at the end of the job.
+
+    Examples
+    --------
+    >>> print("\n".join(timing_table([("simulate", 1.25), ("check", 30.0)], 31.5)))
+    # time per step
+      simulate                                                 1.2 s    4 %
+      check                                                   30.0 s   95 %
+      total                                                   31.5 s
+    """
+    lines = ["# time per step"]
+    for name, sec in steps:
+        lines.append(f"  {name:<54}{sec:>6.1f} s {100 * sec / total if total else 0:>4.0f} %")
+    lines.append(f"  {'total':<54}{total:>6.1f} s")
+    return lines
 
 
 def run_paper(scenario: Scenario, out: str | Path, *, progress: bool = False) -> PaperResult:
@@ -249,17 +302,29 @@ def run_paper(scenario: Scenario, out: str | Path, *, progress: bool = False) ->
     :class:`~dsclab.design.errors.OutputError` before anything runs).  Running the
     job again into the same directory is the normal use: it rewrites its own files
     there (the sweep starts over, the report is rebuilt) and leaves others alone.
+    The summary ends with the time of each step; ``paper.json`` records those
+    timings with the machine (:func:`machine_description`) and the date.
     """
     t0 = time.perf_counter()
+    started = datetime.now(timezone.utc)
     ctx = PaperContext(scenario=scenario, out=prepare_output_dir(out), progress=progress)
     ctx.lines.append(f"dsclab paper: scenario {scenario.name!r} "
                      f"({scenario.simulation.integrator}, dt = {scenario.simulation.dt} s, "
                      f"{scenario.simulation.duration} s)")
+    steps = []
     for name, step in PAPER_STEPS:
+        ts = time.perf_counter()
         step(ctx)
+        steps.append((name, time.perf_counter() - ts))
     seconds = time.perf_counter() - t0
+    ctx.files["paper.json"] = write_json(ctx.out / "paper.json", {
+        "scenario": scenario.name, "date": started.strftime("%Y-%m-%d"),
+        "started": started.isoformat(timespec="seconds"), "machine": machine_description(),
+        "seconds": seconds, "steps": [{"name": n, "seconds": s} for n, s in steps]})
+    ctx.lines.append("")
+    ctx.lines += timing_table(steps, seconds)
     ctx.lines.append("")
     ctx.lines.append(f"done in {seconds:.1f} s; outputs in {ctx.out}:")
     ctx.lines += [f"  {p}" for p in ctx.files.values()]
     (ctx.out / "summary.txt").write_text("\n".join(ctx.lines) + "\n", encoding="utf-8")
-    return PaperResult(ctx.out, ctx.files, ctx.lines, seconds)
+    return PaperResult(ctx.out, ctx.files, ctx.lines, seconds, steps)

@@ -1,0 +1,98 @@
+"""README.md's generated blocks: the machinery, and the README against a fresh ``dsclab paper``."""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from dsclab.design.scenario import Scenario
+from dsclab.verify import readme
+from dsclab.verify.cli.readme import main as readme_main
+from dsclab.verify.paper import run_paper
+
+README = Path(__file__).resolve().parents[2] / "README.md"
+
+
+def test_replace_blocks_rewrites_only_the_named_bodies():
+    text = ("a\n<!-- generated: x -->\nold x\n<!-- end: x -->\nb\n"
+            "<!-- generated: y -->\nold y\n<!-- end: y -->\n")
+    new = readme.replace_blocks(text, {"x": "new x\nsecond line"})
+    assert readme.find_blocks(new) == {"x": "new x\nsecond line", "y": "old y"}
+    assert new.startswith("a\n") and "\nb\n" in new
+
+
+@pytest.mark.parametrize("text, what", [
+    ("<!-- generated: x -->\nbody\n", "unbalanced"),
+    ("<!-- end: x -->\n", "unbalanced"),
+    ("<!-- generated: x -->\n1\n<!-- end: x -->\n<!-- generated: x -->\n2\n<!-- end: x -->\n",
+     "twice"),
+])
+def test_broken_markers_are_one_line_errors(text, what):
+    with pytest.raises(readme.ReadmeError, match=what):
+        readme.find_blocks(text)
+
+
+def test_the_readme_has_every_block_once():
+    blocks = readme.find_blocks(README.read_text(encoding="utf-8"))
+    assert set(readme.BLOCKS) <= set(blocks)
+
+
+def test_timing_blocks_name_the_machine_and_the_date():
+    blocks = readme.find_blocks(README.read_text(encoding="utf-8"))
+    for name, block in readme.BLOCKS.items():
+        if block.timing:
+            assert "measured 20" in blocks[name] and "cores" in blocks[name], name
+
+
+def test_a_missing_output_file_is_one_line(tmp_path):
+    with pytest.raises(readme.ReadmeError, match="complexity.json: not found"):
+        readme.render(tmp_path, names=["complexity"])
+    with pytest.raises(readme.ReadmeError, match="unknown README block"):
+        readme.render(tmp_path, names=["nope"])
+
+
+@pytest.fixture(scope="module")
+def paper_out(tmp_path_factory):
+    """A fresh ``dsclab paper`` run of the paper scenario (the README's source)."""
+    out = tmp_path_factory.mktemp("paper")
+    result = run_paper(Scenario.load("paper"), out)
+    return out, result
+
+
+@pytest.mark.slow
+def test_the_readme_quotes_a_fresh_paper_run(paper_out):
+    out, _ = paper_out
+    stale = readme.stale_blocks(README.read_text(encoding="utf-8"), out)
+    assert not stale, "README blocks differ from a fresh dsclab paper run " \
+        "(python -m dsclab.verify.cli.readme --from OUT rewrites them): " + \
+        "; ".join(f"{n}: README {old!r} vs fresh {new!r}" for n, (old, new) in stale.items())
+
+
+@pytest.mark.slow
+def test_the_main_job_times_each_step_and_says_where(paper_out):
+    out, result = paper_out
+    meta = json.loads((out / "paper.json").read_text(encoding="utf-8"))
+    assert [s["name"] for s in meta["steps"]] == [n for n, _ in result.steps]
+    assert meta["machine"]["cores"] >= 1 and meta["date"][:2] == "20"
+    summary = (out / "summary.txt").read_text(encoding="utf-8")
+    assert "# time per step" in summary and summary.count(" s ") >= len(meta["steps"])
+
+
+@pytest.mark.slow
+def test_a_changed_number_is_caught_and_rewritten(paper_out, tmp_path, capsys):
+    out, _ = paper_out
+    changed = tmp_path / "out"
+    shutil.copytree(out, changed)
+    path = changed / "complexity.json"
+    data = json.loads(path.read_text(encoding="utf-8"))
+    data["rows"][-1]["output_ops"] += 1000
+    path.write_text(json.dumps(data), encoding="utf-8")
+    copy = tmp_path / "README.md"
+    copy.write_text(README.read_text(encoding="utf-8"), encoding="utf-8")
+    assert readme_main(["--from", str(changed), "--readme", str(copy), "--check"]) == 1
+    assert "block 'complexity' differs" in capsys.readouterr().out
+    assert readme_main(["--from", str(changed), "--readme", str(copy)]) == 0
+    assert readme_main(["--from", str(changed), "--readme", str(copy), "--check"]) == 0
+    assert readme_main(["--from", str(tmp_path / "none"), "--readme", str(copy),
+                        "--check"]) == 2

@@ -1,0 +1,274 @@
+"""The README's numbers, generated from the outputs of ``dsclab paper``.
+
+README.md quotes what dsclab prints: the tracking errors of the paper run, the
+Remark 3 complexity table, the poles of ``dsclab analyze``, the Remark 5
+verdicts, the sensitivities, the Remark 6 comparison, the time of each step.
+Those passages sit between markers, one block per subject::
+
+    <!-- generated: complexity -->
+    | | DSC | backstepping | ratio |
+    ...
+    <!-- end: complexity -->
+
+and each block is rendered from the JSON files of a ``dsclab paper`` output
+folder by the function registered for it in :data:`BLOCKS`.  Nothing in a
+block is typed by hand: ``python -m dsclab.verify.cli.readme --from DIR``
+rewrites every block of README.md from ``DIR``, ``--check`` lists the blocks
+that differ.  Blocks that report wall times (:attr:`Block.timing`) name the
+machine and the date they were measured on (from ``DIR/paper.json``); the test
+suite compares every other block with one rendered from a fresh run.
+
+Examples
+--------
+>>> text = "intro\\n<!-- generated: demo -->\\nold\\n<!-- end: demo -->\\nrest\\n"
+>>> print(replace_blocks(text, {"demo": "new line"}), end="")
+intro
+<!-- generated: demo -->
+new line
+<!-- end: demo -->
+rest
+>>> sorted(find_blocks(text))
+['demo']
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+__all__ = ["Block", "BLOCKS", "ReadmeError", "find_blocks", "replace_blocks", "render",
+           "stale_blocks", "update_readme"]
+
+_BLOCK = re.compile(r"<!-- generated: (?P<name>[a-z0-9-]+) -->\n(?P<body>.*?)"
+                    r"<!-- end: (?P=name) -->", re.S)
+
+
+class ReadmeError(ValueError):
+    """A README or an output folder the generator cannot use (one line, names the file)."""
+
+
+@dataclass(frozen=True)
+class Block:
+    """A generated block: its renderer and whether it reports wall times.
+
+    Attributes
+    ----------
+    render : callable
+        ``render(out: Path) -> str``: the block's text from a ``dsclab paper`` folder.
+    timing : bool
+        The block reports wall times (it names the machine and the date; the
+        tests do not compare it with a fresh run).
+    """
+
+    render: Callable[[Path], str]
+    timing: bool = False
+
+
+def _load(out: Path, name: str) -> dict:
+    path = Path(out) / name
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ReadmeError(f"{path}: not found (expected the output folder of dsclab paper)") \
+            from None
+    except (OSError, ValueError) as exc:
+        raise ReadmeError(f"{path}: not readable JSON ({exc})") from None
+
+
+def _g(x: float, digits: int = 3) -> str:
+    """``x`` to ``digits`` significant digits, with a real minus sign and thin grouping."""
+    if x is None or not math.isfinite(x):
+        return "—"
+    s = f"{x:.{digits}g}"
+    if "e" in s:
+        m, e = s.split("e")
+        s = f"{m}·10^{int(e)}"
+    elif abs(x) >= 10000:
+        s = f"{round(x):,}".replace(",", " ")
+    return s.replace("-", "−")
+
+
+_GREEK = (("gamma", "γ"), ("sigma", "σ"), ("tau", "τ"), ("delta", "δ"))
+
+
+def _label(name: str) -> str:
+    """A gain's name as the paper writes it: ``gamma4`` → ``γ4``."""
+    for k, g in _GREEK:
+        if name.startswith(k):
+            return g + name[len(k):]
+    return name
+
+
+def _measured(out: Path) -> str:
+    """'measured on <processor>, <n> cores, <date>' from ``paper.json``."""
+    meta = _load(out, "paper.json")
+    m = meta["machine"]
+    return (f"measured {meta['date']} on {m['processor']} ({m['cores']} cores, "
+            f"{m['system']}, Python {m['python']})")
+
+
+# --------------------------------------------------------------------------- blocks
+
+def _tracking(out: Path) -> str:
+    rows = ["| run | rms S11 (m) | rms S12 (m) | rms S̄13 (rad) | max \\|u\\| (V) | final â |",
+            "|---|---|---|---|---|---|"]
+    names = {"noise": "DSC, τ_d ~ N(0, 0.5) (the paper's run)", "noise-free": "DSC, τ_d = 0",
+             "backstepping": "backstepping, τ_d ~ N(0, 0.5)"}
+    t_settle = None
+    for key, label in names.items():
+        s = _load(out, f"{key}/summary.json")
+        t_settle = s["t_settle"]
+        rows.append(f"| {label} | {_g(s['S11']['rms'])} | {_g(s['S12']['rms'])} | "
+                    f"{_g(s['Sbar13']['rms'])} | {_g(s['max_abs_u'], 4)} | "
+                    + ", ".join(_g(a) for a in s["final_ahat"]) + " |")
+    return (f"rms and max after t = {_g(t_settle)} s; max |u| over the whole run.\n\n"
+            + "\n".join(rows))
+
+
+def _complexity(out: Path) -> str:
+    rows = {(r["controller"], r["level"]): r for r in _load(out, "complexity.json")["rows"]}
+    top = max(level for _, level in rows)
+    d, b = rows[("dsc", top)], rows[("backstepping", top)]
+    lines = ["| | DSC | backstepping | ratio |", "|---|---|---|---|"]
+    for key, label in (("output_ops", "count_ops of u written in the inputs"),
+                       ("output_ops_cse", "count_ops of u after cse"),
+                       ("n_instructions", "CasADi instructions per call"),
+                       ("c_lines", "lines of generated C")):
+        lines.append(f"| {label} | {_g(d[key], 6)} | {_g(b[key], 6)} | "
+                     f"{_g(b[key] / d[key], 3)} |")
+    mid = rows.get(("dsc", 2)), rows.get(("backstepping", 2))
+    tail = ""
+    if all(mid):
+        tail = (f"\n\nAt level 2 (+ robot dynamics, output x̄3) backstepping is "
+                f"{_g(mid[1]['output_ops'] / mid[0]['output_ops'], 2)}× larger before cse.")
+    return "\n".join(lines) + tail
+
+
+def _complexity_timing(out: Path) -> str:
+    rows = {(r["controller"], r["level"]): r for r in _load(out, "complexity.json")["rows"]}
+    top = max(level for _, level in rows)
+    d, b = rows[("dsc", top)]["ns_per_call"], rows[("backstepping", top)]["ns_per_call"]
+    if d is None or b is None:
+        return "Time per call was not measured in this run."
+    return (f"Compiled with -O2, one call of u takes {_g(d)} ns (DSC) and {_g(b)} ns "
+            f"(backstepping), {_g(b / d, 2)}× ({_measured(out)}).")
+
+
+def _sensitivity(out: Path) -> str:
+    d = _load(out, "sensitivity_local.json")
+    params, metrics, norm = d["parameters"], d["metrics"], d["normalized"]
+    row = norm[metrics.index("rms_S11")]
+    top = sorted(range(len(params)), key=lambda j: -abs(row[j]))[:3]
+    tracking = [norm[metrics.index(m)] for m in ("rms_S11", "rms_S12", "rms_Sbar13")]
+    small = [p for j, p in enumerate(params)
+             if max(abs(r[j]) for r in tracking) < 0.01]
+    return (f"On the paper run, rms S11 is most sensitive to "
+            + ", ".join(f"{_label(params[j])} ({_g(row[j])})" for j in top)
+            + ". " + (", ".join(map(_label, small)) if small else "No gain")
+            + " hardly matter (|∂ln J/∂ln p| < 0.01 on rms S11, S12 and S̄13).")
+
+
+def _adaptation(out: Path) -> str:
+    d = _load(out, "adaptation.json")
+    res = d["results"]
+    label = {"sigma": "σ", "e-mod": "e-mod", "projection": "projection"}
+    parts = [f"{_g(res[k]['last']['S11']['rms'], 2)} m ({label[k]})" for k in res]
+    return (f"S11 rms over the last {_g(d['window'])} s of {_g(d['duration'])} s is "
+            + ", ".join(parts[:-1]) + " and " + parts[-1] + ".")
+
+
+def _timings(out: Path) -> str:
+    meta = _load(out, "paper.json")
+    lines = ["| step | time (s) |", "|---|---|"]
+    lines += [f"| {s['name']} | {s['seconds']:.1f} |" for s in meta["steps"]]
+    lines.append(f"| **total** | **{meta['seconds']:.1f}** |")
+    return f"`dsclab paper`, {_measured(out)}:\n\n" + "\n".join(lines)
+
+
+#: Block name → how it is rendered from a ``dsclab paper`` folder.
+BLOCKS: dict[str, Block] = {
+    "tracking": Block(_tracking),
+    "complexity": Block(_complexity),
+    "complexity-timing": Block(_complexity_timing, timing=True),
+    "sensitivity": Block(_sensitivity),
+    "adaptation": Block(_adaptation),
+    "paper-timing": Block(_timings, timing=True),
+}
+
+
+# --------------------------------------------------------------------------- the file
+
+def find_blocks(text: str) -> dict[str, str]:
+    """Name → current body of every generated block in ``text`` (README markdown).
+
+    Raises
+    ------
+    ReadmeError
+        A block that is opened twice, or a marker without its partner.
+    """
+    found: dict[str, str] = {}
+    for m in _BLOCK.finditer(text):
+        if m["name"] in found:
+            raise ReadmeError(f"README: block {m['name']!r} appears twice")
+        found[m["name"]] = m["body"].rstrip("\n")
+    opened = set(re.findall(r"<!-- generated: ([a-z0-9-]+) -->", text))
+    closed = set(re.findall(r"<!-- end: ([a-z0-9-]+) -->", text))
+    broken = (opened | closed) - set(found)
+    if broken:
+        raise ReadmeError(f"README: unbalanced markers for block(s) {', '.join(sorted(broken))}")
+    return found
+
+
+def replace_blocks(text: str, bodies: dict[str, str]) -> str:
+    """``text`` with the body of each block named in ``bodies`` replaced."""
+    find_blocks(text)
+
+    def sub(m: re.Match) -> str:
+        name = m["name"]
+        body = bodies.get(name, m["body"].rstrip("\n"))
+        return f"<!-- generated: {name} -->\n{body.rstrip()}\n<!-- end: {name} -->"
+    return _BLOCK.sub(sub, text)
+
+
+def render(out: str | Path, *, names=None, timings: bool = True) -> dict[str, str]:
+    """Render the blocks ``names`` (default: all of :data:`BLOCKS`) from the folder ``out``.
+
+    ``timings=False`` leaves out the blocks that report wall times.
+    """
+    out = Path(out)
+    names = list(BLOCKS) if names is None else list(names)
+    unknown = [n for n in names if n not in BLOCKS]
+    if unknown:
+        raise ReadmeError(f"unknown README block(s) {', '.join(unknown)}; "
+                          f"expected some of {', '.join(BLOCKS)}")
+    return {n: BLOCKS[n].render(out) for n in names if timings or not BLOCKS[n].timing}
+
+
+def stale_blocks(text: str, out: str | Path, *, timings: bool = False) -> dict[str, tuple]:
+    """Blocks of ``text`` that differ from their rendering from ``out``: name → (README, fresh).
+
+    A block of :data:`BLOCKS` that the README lacks is stale too (README body None).
+    """
+    have = find_blocks(text)
+    fresh = render(out, timings=timings)
+    return {n: (have.get(n), body) for n, body in fresh.items()
+            if have.get(n) != body.rstrip()}
+
+
+def update_readme(path: str | Path, out: str | Path) -> list[str]:
+    """Rewrite every block of the README at ``path`` from ``out``; returns the changed names."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ReadmeError(f"{path}: cannot read ({exc.strerror})") from None
+    missing = [n for n in BLOCKS if n not in find_blocks(text)]
+    if missing:
+        raise ReadmeError(f"{path}: no marker for block(s) {', '.join(missing)}")
+    changed = list(stale_blocks(text, out, timings=True))
+    path.write_text(replace_blocks(text, render(out)), encoding="utf-8")
+    return changed
