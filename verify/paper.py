@@ -15,7 +15,7 @@ Output directory layout::
     DIR/checks.txt, checks.json         ``dsclab check``: every derivation step with its verdict
     DIR/complexity.txt, .json, .png     Remark 3 measured: DSC vs backstepping, level by level
     DIR/adaptation.txt, .json, .png     Remark 6: sigma-mod, e-mod, projection over 600 s
-    DIR/analysis.txt, .json, filters.png  poles about a straight line; DSC filters vs loop
+    DIR/analysis.txt, .json, filters.png  poles at the point the run reaches and at the σ-equilibrium
     DIR/sweep/results.csv, meta.json, plots/   one-at-a-time sweep of every gain (×1/2 … ×2)
     DIR/sensitivity_local.txt, .json, tornado.png  d ln J / d ln p of every metric (reverse AD)
     DIR/remark5.txt, .json, .png        Remark 5: each piece swept alone, verdict per piece
@@ -28,7 +28,7 @@ Examples
 >>> [name for name, _ in PAPER_STEPS]  # doctest: +NORMALIZE_WHITESPACE
 ['simulate', 'compare with the digitized paper curves', 'machine-check the derivation',
  'measure Remark 3 (complexity)', 'Remark 6 adaptation study (600 s)',
- 'linearize about a straight line', 'one-at-a-time gain sweep (85 runs)',
+ 'linearize at the reached point and the σ-equilibrium', 'one-at-a-time gain sweep (85 runs)',
  'local sensitivity of every metric to every gain (AD)',
  'Remark 5 by simulation (one-gain sweeps)', 'derivation report (notebook + HTML)']
 """
@@ -127,12 +127,17 @@ def _step_complexity(ctx: PaperContext) -> None:
 
 
 def _step_analyze(ctx: PaperContext) -> None:
-    from .studies.analyze import analyze
-    result = analyze(ctx.scenario, out=ctx.out)
-    for name in ("analysis.txt", "analysis.json", "filters.png"):
-        ctx.files[name] = ctx.out / name
+    from .studies.analyze import analyze_both
+    from .studies.operating_point import disturbance_text
+    # the reached point is read from the paper's run with its disturbance (DIR/noise), as in
+    # the paper; the σ-equilibrium is found at the same v_r
+    noisy = ctx.scenario.with_controller(kind="dsc").with_noise(True)
+    pair = analyze_both(noisy, trace=ctx.runs["noise"].trace, out=ctx.out,
+                        source="the paper's run noise/trace.npz, "
+                               + disturbance_text(noisy.disturbance))
+    ctx.files.update(pair.files)
     ctx.lines.append("")
-    ctx.lines += result.report().splitlines()
+    ctx.lines += pair.report().splitlines()
 
 
 def _step_adaptation(ctx: PaperContext) -> None:
@@ -223,7 +228,7 @@ PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("machine-check the derivation", _step_check),
     ("measure Remark 3 (complexity)", _step_complexity),
     ("Remark 6 adaptation study (600 s)", _step_adaptation),
-    ("linearize about a straight line", _step_analyze),
+    ("linearize at the reached point and the σ-equilibrium", _step_analyze),
     ("one-at-a-time gain sweep (85 runs)", paper_sweep_step),
     ("local sensitivity of every metric to every gain (AD)", _step_sensitivity),
     ("Remark 5 by simulation (one-gain sweeps)", paper_remark5_step),

@@ -84,6 +84,8 @@ def _g(x: float, digits: int = 3) -> str:
     if x is None or not math.isfinite(x):
         return "—"
     s = f"{x:.{digits}g}"
+    if "e" in s and 1e3 <= abs(x) < 1e6:     # 3217, not 3.22·10^3
+        s = f"{x:.0f}"
     if "e" in s:
         m, e = s.split("e")
         s = f"{m}·10^{int(e)}"
@@ -181,6 +183,42 @@ def _adaptation(out: Path) -> str:
             + ", ".join(parts[:-1]) + " and " + parts[-1] + ".")
 
 
+def _pole_list(half: dict) -> str:
+    """Poles of one analysis, conjugate pairs merged: '−146, …, −31.2 ± 54.2j (ζ 0.5), …'."""
+    parts = []
+    for (re_, im), zeta in zip(half["poles"], half["damping"]):
+        if im < -1e-9 * max(1.0, abs(re_)):
+            continue                         # the conjugate of a pole already listed
+        if abs(im) <= 1e-9 * max(1.0, abs(re_)):
+            parts.append(_g(re_))
+        else:
+            parts.append(f"{_g(re_)} ± {_g(im)}j (ζ {_g(zeta, 2)})")
+    return ", ".join(parts)
+
+
+def _analysis(out: Path) -> str:
+    d = _load(out, "analysis.json")
+    lines = []
+    r, sg = d.get("reached"), d.get("sigma_equilibrium")
+    if r is not None:
+        lines.append(
+            f"- **reached point** (the default), t = {_g(r['time'])} s of the paper's run "
+            f"(straight line since t = {_g(r['straight_since'])} s): â = "
+            + ", ".join(_g(a, 4) for a in r["ahat"]) + f", v_r = {_g(r['v_r'])} m/s, "
+            f"estimates frozen: {_pole_list(r)}; bandwidth v_r → speed "
+            f"{_g(r['bandwidth']['speed'])} rad/s, ω_r → turn rate "
+            f"{_g(r['bandwidth']['turn'])} rad/s;")
+    if sg is not None:
+        lines.append(
+            f"- **σ-modification equilibrium** (`--point sigma-equilibrium`), â = "
+            + ", ".join(_g(a, 4) for a in sg["ahat"]) + f", v_r = {_g(sg['v_r'])} m/s, "
+            f"estimates as states: {_pole_list(sg)}; bandwidth v_r → speed "
+            f"{_g(sg['bandwidth']['speed'])} rad/s.")
+    for half, why in d.get("errors", {}).items():
+        lines.append(f"- {half}: not available ({why})")
+    return "\n".join(lines)
+
+
 def _timings(out: Path) -> str:
     meta = _load(out, "paper.json")
     lines = ["| step | time (s) |", "|---|---|"]
@@ -194,6 +232,7 @@ BLOCKS: dict[str, Block] = {
     "tracking": Block(_tracking),
     "complexity": Block(_complexity),
     "complexity-timing": Block(_complexity_timing, timing=True),
+    "analysis": Block(_analysis),
     "sensitivity": Block(_sensitivity),
     "adaptation": Block(_adaptation),
     "paper-timing": Block(_timings, timing=True),

@@ -61,7 +61,7 @@ examples:
   dsclab codegen --out out/c --harness --with-plant && make -C out/c
   dsclab simulate --noise off --controller-lib out/c/libdsc.so --out out/c-run
   dsclab complexity --out out/complexity  Remark 3: DSC vs backstepping, measured
-  dsclab analyze --out out/analysis       poles and damping about a straight line
+  dsclab analyze --out out/analysis       poles where the run gets to (--point sigma-equilibrium)
   dsclab report --out out/report          the derivation as a notebook and an HTML page
   dsclab sweep --vary k1=1:5:9 --vary tau2=log:0.002:0.05:7 --out out/sweep
   dsclab sweep --vary k1=log:1.5:6:10 --vary k2=log:1.5:6:10 --grid --seeds 3

@@ -26,7 +26,10 @@ A = ∂f/∂e (and B = ∂f/∂τ_d, ∂f/∂(v_r, ω_r)) is CasADi's exact one
 finite differences (:func:`control.linearize`) of the python-control closed
 loop of :mod:`dsclab.design.pcontrol` in world coordinates, projected onto e.
 
-**Operating point.**  Exact tracking (S1 = 0) is *not* an equilibrium of
+**Operating point.**  Which point :func:`~dsclab.verify.studies.analyze.analyze`
+uses (by default the one a run reaches, read from its trace) is the business
+of :mod:`dsclab.verify.studies.operating_point`; this module finds the
+equilibria.  Exact tracking (S1 = 0) is *not* an equilibrium of
 the paper's controller: the σ-modification drives â1 towards 0 unless
 v_r S11 = σ1 â1, so at equilibrium S11 = σ1 â1 / v_r > 0 — about 0.013 m
 for the paper's gains at v_r = 0.5 m/s (Fig. 2 ends at S11 ≈ 0.012 m).  So
@@ -42,8 +45,10 @@ currents at the value that balances the damping, x2f = x̄2, x3f = x̄3, and
     constants: the equilibrium values â3 ≈ 7, â4 ≈ 24 are not approached in
     a 60 s run (there â3 ≈ 0.03, â4 ≈ 4e-6).
 ``ahat=(â1, â2, â3, â4)``
-    â frozen at these values (e.g. those at the end of a run) and left out
-    of e: the equilibrium and poles of the 11 remaining states.
+    â frozen at these values (e.g. those at the end of a run: the default
+    point of ``analyze``) and left out of e: the equilibrium and poles of the
+    11 remaining states (Newton, started from the run's own state when
+    :func:`find_equilibrium` is given one).
 
 Examples
 --------
@@ -248,7 +253,7 @@ def _newton(fun, jac, z, *, tol, max_iter=60):
 
 
 def find_equilibrium(ed: ErrorDynamics, scenario: Scenario, *, v_r: float,
-                     tol: float = 1e-10) -> np.ndarray:
+                     tol: float = 1e-10, start: Sequence[float] | None = None) -> np.ndarray:
     """The equilibrium of ``ed`` on the straight line at ``v_r`` (see module docstring).
 
     Frozen estimates: damped Newton from S1 = 0, v1 = v2 = v_r / r, zero
@@ -270,6 +275,10 @@ def find_equilibrium(ed: ErrorDynamics, scenario: Scenario, *, v_r: float,
         Reference speed (m/s), non-zero.
     tol
         Bound on the 2-norm of the (scaled) residual.
+    start
+        Frozen estimates only: 11 fast states to start Newton from first (e.g. a
+        run's state at the time the estimates were read); the default start
+        above is tried when it fails.
 
     Raises
     ------
@@ -303,7 +312,14 @@ def find_equilibrium(ed: ErrorDynamics, scenario: Scenario, *, v_r: float,
         return np.asarray(ed.jac(z, zr, zero)[0], dtype=float)
 
     if ed.ahat is not None:
-        z = _newton(raw, rawjac, fast0, tol=tol)
+        z = None
+        if start is not None:
+            guess = np.asarray(start, dtype=float).ravel()
+            if guess.shape != fast0.shape or not np.all(np.isfinite(guess)):
+                raise ValueError(f"start: expected {fast0.size} finite numbers, got {start!r}")
+            z = _newton(raw, rawjac, guess, tol=tol)
+        if z is None:
+            z = _newton(raw, rawjac, fast0, tol=tol)
         if z is None:
             raise EquilibriumError(f"Newton found no equilibrium with â frozen at {ed.ahat}")
         return z

@@ -32,12 +32,18 @@ def paper():
 
 @pytest.fixture(scope="module")
 def states(paper):
-    return analyze(paper, v_r=V_R)
+    return analyze(paper, point="sigma-equilibrium", v_r=V_R)
 
 
 @pytest.fixture(scope="module")
 def frozen(paper):
-    return analyze(paper, v_r=V_R, ahat=AHAT_60S)
+    return analyze(paper, point="given", v_r=V_R, ahat=AHAT_60S)
+
+
+def test_v_r_and_ahat_alone_keep_selecting_their_point(states, frozen):
+    """analyze(s, v_r=...) is the σ-equilibrium, analyze(s, ahat=(...)) the given point, as before."""
+    assert (states.point.kind, states.ahat, len(states.poles)) == ("sigma-equilibrium", None, 15)
+    assert (frozen.point.kind, frozen.ahat, frozen.point.ahat) == ("given", AHAT_60S, AHAT_60S)
 
 
 def _gains(s, **changes):
@@ -100,7 +106,7 @@ def test_damping_and_natural_frequency(states):
 
 def test_slow_filter_is_reported_unstable(paper):
     """The stability test can fail: τ2 = 1 s (filter corner 1 rad/s, at the turn bandwidth)."""
-    a = analyze(_gains(paper, tau2=1.0), v_r=V_R)
+    a = analyze(_gains(paper, tau2=1.0), point="sigma-equilibrium", v_r=V_R)
     assert not a.stable
     bad = a.unstable_poles()
     assert bad.size == 2 and np.all(bad.real > 0.0) and abs(bad[0].imag) > 0.5
