@@ -82,8 +82,12 @@ def _step_simulate(ctx: PaperContext) -> None:
         else:
             errors = (f"S11 rms {s['S11']['rms']:.4f} m, S12 rms {s['S12']['rms']:.4f} m, "
                       f"Sbar13 rms {s['Sbar13']['rms']:.4f} rad after {s['t_settle']:g} s")
+        late = ("" if s.get("max_abs_u_late") is None else
+                f" (after {s['t_settle']:g} s: {s['max_abs_u_late']:.2f} V at "
+                f"t = {s['t_max_abs_u_late']:.2f} s)")
         ctx.lines.append(
-            f"{key:10s}: {errors}; max |u| {s['max_abs_u']:.2f} V; final ahat "
+            f"{key:10s}: {errors}; max |u| {s['max_abs_u']:.2f} V at t = "
+            f"{s['t_max_abs_u']:.3g} s{late}; final ahat "
             + ", ".join(f"{a:.4g}" for a in s["final_ahat"])
             + f"  ({s['run_seconds']:.3f} s)")
 

@@ -4,6 +4,7 @@ Public names (imported on first use):
 
 - :func:`simulate`, :class:`Trace`, :class:`Rollout` — one closed-loop run;
 - :class:`BatchRunner`, :class:`MetricOptions`, :data:`METRICS` — many runs, metrics compiled;
+- :func:`constant_metrics` — which metrics did not vary over a study's runs (one criterion);
 - :func:`load_controller_library`, :func:`build`, :func:`run_harness` — generated C in the loop;
 - :class:`DivergenceError`, :class:`IntegratorError`, :class:`DsclabWarning`, :class:`CompilerWarning`.
 
@@ -22,7 +23,8 @@ _EXPORTS = {
     "Rollout": "rollout", "rk4_step": "rollout",
     "BatchRunner": "batch", "default_workers": "batch",
     "MetricOptions": "metrics", "METRICS": "metrics", "SMOOTH_METRICS": "metrics",
-    "trace_metrics": "metrics",
+    "trace_metrics": "metrics", "constant_metrics": "metrics", "Constant": "metrics",
+    "UNITS": "metrics", "axis_label": "metrics",
     "ControllerLibrary": "controller_lib", "load_controller_library": "controller_lib",
     "build": "cbuild", "run_harness": "cbuild", "float_error": "cbuild", "ns_per_call": "cbuild",
     "DivergenceError": "errors", "IntegratorError": "errors", "DsclabWarning": "errors", "CompilerWarning": "errors",

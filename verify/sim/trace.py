@@ -117,15 +117,29 @@ class Trace:
             return cls(t=data["t"], meta=meta, **{k: data[k] for k in SIGNALS})
 
     def summary(self, *, t_settle: float = 20.0) -> dict[str, Any]:
-        """rms and max |·| of S11, S12, S̄13 after ``t_settle``, max |u|, final â, run info.
+        """rms and max |·| of S11, S12, S̄13 after ``t_settle``, peaks of |u| and |i_a|, final â.
+
+        Keys (``summary.json`` of ``dsclab simulate``): ``t_settle``; ``S11``,
+        ``S12``, ``Sbar13`` (each ``{"rms", "max_abs"}`` over t ≥ t_settle);
+        ``max_abs_u`` (V) and ``t_max_abs_u`` (s), the peak of |u1|, |u2| over the
+        whole run (the spike at t = 0 on the paper's scenarios) and when it
+        occurs; ``max_abs_u_late``, ``t_max_abs_u_late``, the same over
+        t ≥ t_settle; ``max_abs_ia``, ``t_max_abs_ia``, ``max_abs_ia_late``,
+        ``t_max_abs_ia_late`` for the armature currents (A); ``final_ahat``; and
+        the run's metadata.  A peak's time is its first sample; with no sample
+        after ``t_settle`` the late values are None.  These are the metrics
+        ``max_u``, ``max_u_late``, ``max_ia``, ``max_ia_late`` of
+        :mod:`dsclab.verify.sim.metrics` up to which end samples count.
 
         Examples
         --------
         >>> tr = Trace.empty(3); tr.t[:] = [0, 10, 30]; tr.S1[:] = 1.0; tr.u[:] = -2.0
-        >>> tr.ahat[:] = 0.0
+        >>> tr.u[0, 0] = 5.0; tr.x3[:] = [[0.0, 3.0, 1.0], [0.0, 0.0, -1.5]]; tr.ahat[:] = 0.0
         >>> s = tr.summary()
-        >>> s['S11']['rms'], s['max_abs_u']
-        (1.0, 2.0)
+        >>> s['S11']['rms'], s['max_abs_u'], s['t_max_abs_u'], s['max_abs_u_late']
+        (1.0, 5.0, 0.0, 2.0)
+        >>> s['max_abs_ia'], s['t_max_abs_ia'], s['max_abs_ia_late'], s['t_max_abs_ia_late']
+        (3.0, 10.0, 1.5, 30.0)
         """
         after = self.t >= t_settle
         out: dict[str, Any] = {"t_settle": t_settle}
@@ -133,7 +147,16 @@ class Trace:
             x = self.S1[i, after]
             out[name] = ({"rms": float(np.sqrt(np.mean(x**2))), "max_abs": float(np.max(np.abs(x)))}
                          if x.size else {"rms": None, "max_abs": None})
-        out["max_abs_u"] = float(np.max(np.abs(self.u)))
+        for key, signal in (("u", self.u), ("ia", self.x3)):
+            peak = np.max(np.abs(signal), axis=0)
+            for suffix, mask in (("", np.ones_like(after)), ("_late", after)):
+                if mask.any():
+                    k = int(np.argmax(np.where(mask, peak, -np.inf)))
+                    value, when = float(peak[k]), float(self.t[k])
+                else:
+                    value = when = None
+                out[f"max_abs_{key}{suffix}"] = value
+                out[f"t_max_abs_{key}{suffix}"] = when
         out["final_ahat"] = [float(v) for v in self.ahat[:, -1]]
         for key in ("scenario", "integrator", "dt", "noise", "seed", "native", "compile_seconds",
                     "run_seconds", "duration", "discretization", "controller_lib", "controller",

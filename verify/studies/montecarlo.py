@@ -7,7 +7,10 @@ seed (the controller's gains stay as designed — the question is how the
 paper's design copes with a robot that is not the one it was tuned for).
 All variants are evaluated with the batched runner; the result gives
 
-* histograms of the metrics (:meth:`MonteCarlo.figure`),
+* histograms of the metrics (:meth:`MonteCarlo.figure`); a metric that takes
+  the same value in every run (:func:`~dsclab.verify.sim.metrics.constant_metrics`:
+  max |u| is the spike at t = 0, which depends on neither the robot nor the
+  disturbance) is not drawn: its panel is greyed and says so, as does the report,
 * the fraction of runs that stay within the tracking band: not diverged, and
   max |S11|, max |S12| ≤ ``band`` over t ≥ T0 (the same T0 as the rms),
 * the worst cases (largest rms position error √(rms S11² + rms S12²); diverged
@@ -57,16 +60,18 @@ from ...design.scenario import Scenario
 from ...design.usertext import mpl_literal
 from ..sim.batch import default_workers
 from ..sim.budget import check_study, check_window
-from ..sim.metrics import UNITS, MetricOptions
+from ..sim.metrics import UNITS, Constant, MetricOptions, constant_metrics
 from .sensitivity import check_batchable, evaluate_in_batches
 from .sensitivity.common import BATCH
 
 __all__ = ["parse_spread", "perturbed_scenarios", "MonteCarlo", "montecarlo",
            "HISTOGRAM_METRICS"]
 
-#: Metrics drawn as histograms (``max_pos`` = max(max |S11|, max |S12|) after T0, against the band).
+#: Metrics drawn as histograms (``max_pos`` = max(max |S11|, max |S12|) after T0, against the
+#: band; ``max_u``, ``max_ia`` over the whole run, ``*_late`` over t ≥ T0).
 HISTOGRAM_METRICS = ("rms_S11", "rms_S12", "rms_Sbar13", "max_pos", "settle_time", "max_u",
-                     "energy", "max_ia")
+                     "max_u_late", "energy", "max_ia", "max_ia_late")
+_UNITS = {**UNITS, "max_pos": "m"}
 _SEED_MAX = 2**31 - 1
 
 
@@ -181,6 +186,10 @@ class MonteCarlo:
                       "p95": float(np.percentile(v, 95)), "max": float(v.max())}
         return out
 
+    def constant(self) -> dict[str, Constant]:
+        """The metrics of :data:`HISTOGRAM_METRICS` with one value in every run (not drawn)."""
+        return constant_metrics(self.rows, HISTOGRAM_METRICS)
+
     def drivers(self, metric: str = "rms_pos", *, top: int = 3) -> list[tuple[str, float]]:
         """The physical parameters most rank-correlated (Spearman) with ``metric`` over the runs.
 
@@ -207,7 +216,8 @@ class MonteCarlo:
         what = (f"diverged at t = {r['diverged_time']:g} s" if r["diverged"] else
                 f"rms S11 {r['rms_S11']:.6g} m, rms S12 {r['rms_S12']:.6g} m, rms Sbar13 "
                 f"{r['rms_Sbar13']:.6g} rad after {self.options.t0:g} s, max |u| "
-                f"{r['max_u']:.6g} V")
+                f"{r['max_u_late']:.6g} V at t = {r['t_max_u_late']:.6g} s after "
+                f"{self.options.t0:g} s ({r['max_u']:.6g} V over the whole run)")
         return variant.replace(
             name=f"{s.name}-montecarlo-worst-{rank + 1:02d}",
             description=(f"worst case {rank + 1} of dsclab montecarlo --scenario {s.name} --n "
@@ -249,10 +259,21 @@ class MonteCarlo:
                  f"({sum(r['in_band'] for r in self.rows)}/{self.n}); diverged: {self.diverged}",
                  f"  {'metric':<12}{'nominal':>10}{'mean':>10}{'std':>10}{'p5':>10}"
                  f"{'median':>10}{'p95':>10}{'max':>10}"]
+        const = self.constant()
         for m in HISTOGRAM_METRICS:
             s = st[m]
             lines.append(f"  {m:<12}{self.nominal[m]:>10.4g}{s['mean']:>10.4g}{s['std']:>10.3g}"
-                         f"{s['p5']:>10.4g}{s['median']:>10.4g}{s['p95']:>10.4g}{s['max']:>10.4g}")
+                         f"{s['p5']:>10.4g}{s['median']:>10.4g}{s['p95']:>10.4g}{s['max']:>10.4g}"
+                         + ("  (constant)" if m in const else ""))
+        for m, c in const.items():
+            lines.append(f"  {m}: {c.note()}; its histogram is not drawn")
+        nom = self.nominal
+        if not nom["diverged"]:
+            lines.append(f"  nominal peaks after {self.options.t0:g} s: max |u| "
+                         f"{nom['max_u_late']:.4g} V at t = {nom['t_max_u_late']:.4g} s, max |i_a| "
+                         f"{nom['max_ia_late']:.4g} A at t = {nom['t_max_ia_late']:.4g} s (whole "
+                         f"run: {nom['max_u']:.4g} V at t = {nom['t_max_u']:.4g} s, "
+                         f"{nom['max_ia']:.4g} A at t = {nom['t_max_ia']:.4g} s)")
         drv = self.drivers()
         if drv:
             lines.append("  rms position error most rank-correlated with "
@@ -266,7 +287,7 @@ class MonteCarlo:
                             for j in shown)
             what = (f"diverged at {r['diverged_time']:g} s" if r["diverged"] else
                     f"rms pos {_pos_error(r):.4g} m, max pos {r['max_pos']:.3g} m, max |u| "
-                    f"{r['max_u']:.3g} V")
+                    f"after {self.options.t0:g} s {r['max_u_late']:.3g} V")
             lines.append(f"    {rank + 1}. run {i:<4} {what}; {dev}")
         lines += [f"  wrote {p}" for p in self.files.values()]
         return "\n".join(lines)
@@ -276,10 +297,24 @@ class MonteCarlo:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=(14, 6.5), layout="constrained")
+        fig = Figure(figsize=(16, 6.5), layout="constrained")
         FigureCanvasAgg(fig)
-        axes = fig.subplots(2, 4).ravel()
+        axes = fig.subplots(2, 5).ravel()
+        const = self.constant()
         for ax, m in zip(axes, HISTOGRAM_METRICS):
+            unit = _UNITS.get(m, "")
+            ax.set_xlabel(f"{m} ({unit or 'dimensionless'})", fontsize="small")
+            ax.set_ylabel("runs", fontsize="small")
+            ax.set_title(m, fontsize="medium")
+            if m in const:
+                ax.set_ylabel("")
+                ax.set_facecolor("0.93")
+                ax.set_xticks([])
+                ax.set_yticks([])
+                ax.text(0.5, 0.5, const[m].note().replace(" in ", "\nin ", 1)
+                        .replace(" (", "\n(", 1) + "\nnot drawn", transform=ax.transAxes,
+                        ha="center", va="center", color="0.3", fontsize="small")
+                continue
             v = self.values(m)
             v = v[np.isfinite(v)]
             if v.size:
@@ -287,7 +322,6 @@ class MonteCarlo:
             ax.axvline(self.nominal[m], color="k", lw=1.2, ls="--", label="nominal")
             if m == "max_pos":
                 ax.axvline(self.band, color="C3", lw=1.2, label=f"band {self.band:g} m")
-            ax.set_title(f"{m} ({UNITS.get(m, 'm')})", fontsize="medium")
             ax.legend(fontsize="x-small")
             ax.grid(True, lw=0.4, alpha=0.6)
         fig.suptitle(f"Monte Carlo, {mpl_literal(self.scenario.name)}: {self.n} runs, "
@@ -306,6 +340,8 @@ class MonteCarlo:
                 "fraction_in_band": self.fraction_in_band, "diverged": self.diverged,
                 "seconds": self.seconds, "nominal": clean(self.nominal),
                 "statistics": {m: clean(s) for m, s in self.statistics().items()},
+                "constant": {m: {"value": c.value, "n": c.n, "time": c.time, "note": c.note()}
+                             for m, c in self.constant().items()},
                 "worst": list(self.worst), "parameters": list(PhysicalParams.names()),
                 "runs": [{"factors": [float(f) for f in self.factors[i]],
                           "seed": int(self.seeds[i]), "metrics": clean(r)}

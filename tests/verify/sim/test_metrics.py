@@ -83,3 +83,82 @@ def test_batch_runner_flags_a_diverging_gain_set_and_simulate_agrees():
     with pytest.raises(DivergenceError) as info:
         simulate(bad)
     assert wild["diverged_time"] == pytest.approx(info.value.time, abs=2 * s.simulation.dt)
+
+
+def test_late_peaks_and_their_times_beside_the_initial_spike():
+    """u: a 30 V spike at t = 0 and a 6 V bump at t = 15 s; i_a: 4 A at 0.1 s, 2 A at 12 s."""
+    from dsclab.verify.sim.metrics import PEAK_TIMES, UNITS
+    tr = _synthetic()                                  # dt = 0.1 s, 201 samples over 20 s
+    tr.u[0, 0] = 30.0
+    tr.u[1, 150] = -6.0                               # t = 15 s
+    tr.u[0, 170] = 5.0
+    tr.x3[0, 1] = 4.0                                 # state at t = 0.1 s
+    tr.x3[1, 120] = -2.0                              # t = 12 s
+    m = trace_metrics(tr, MetricOptions(t0=10.0))
+    assert (m["max_u"], m["t_max_u"]) == (30.0, 0.0)
+    assert m["max_u_late"] == 6.0 and m["t_max_u_late"] == pytest.approx(15.0, rel=1e-12)
+    assert m["max_ia"] == 4.0 and m["t_max_ia"] == pytest.approx(0.1, rel=1e-12)
+    assert m["max_ia_late"] == 2.0 and m["t_max_ia_late"] == pytest.approx(12.0, rel=1e-12)
+    # a later T0 leaves the bumps out: the late peaks drop, the whole-run ones stay
+    m2 = trace_metrics(tr, MetricOptions(t0=18.0))
+    assert m2["max_u_late"] == 0.0 and np.isnan(m2["t_max_u_late"])
+    assert m2["max_u"] == 30.0 and m2["max_ia_late"] == 0.0
+    assert set(PEAK_TIMES) | set(PEAK_TIMES.values()) <= set(METRICS) <= set(UNITS)
+
+
+def test_the_first_sample_that_reaches_a_peak_gives_its_time():
+    tr = _synthetic()
+    tr.u[0, [110, 130]] = 3.0
+    m = trace_metrics(tr, MetricOptions(t0=10.0))
+    assert m["t_max_u_late"] == pytest.approx(11.0, rel=1e-12)
+
+
+def test_the_late_peak_of_the_paper_run_is_not_the_spike():
+    """The whole-run max |u| is the t = 0 spike; the late one is smaller and after T0."""
+    tr = simulate(Scenario.load("paper-noise-free").with_simulation(duration=25.0))
+    m = trace_metrics(tr)
+    assert m["t_max_u"] == 0.0 and m["max_u_late"] < 0.5 * m["max_u"]
+    assert 20.0 <= m["t_max_u_late"] <= 25.0 and 20.0 <= m["t_max_ia_late"] <= 25.0
+    s = tr.summary(t_settle=20.0)          # the trace summary reports the same peaks
+    for key, metric in (("max_abs_u", "max_u"), ("max_abs_u_late", "max_u_late"),
+                        ("max_abs_ia", "max_ia"), ("max_abs_ia_late", "max_ia_late")):
+        # the summary counts every sample; the accumulator's last u and first i_a differ
+        np.testing.assert_allclose(s[key], m[metric], rtol=1e-12)
+        np.testing.assert_allclose(s["t_" + key], m["t_" + metric], rtol=1e-12)
+
+
+@pytest.mark.parametrize("spread,constant", [(0.0, True), (5e-10, True), (2e-9, False),
+                                             (0.1, False)])
+def test_constant_metrics_flips_at_its_tolerance(spread, constant):
+    from dsclab.verify.sim.metrics import constant_metrics
+    rows = [{"max_u": 26.32 * (1 + spread * k / 2), "t_max_u": 0.0, "rms_S11": 0.04 + 0.01 * k}
+            for k in range(3)]
+    found = constant_metrics(rows, ("max_u", "rms_S11"), rtol=1e-9)
+    assert ("max_u" in found) is constant and "rms_S11" not in found
+    if constant:
+        c = found["max_u"]
+        assert (c.n, c.n_total, c.time) == (3, 3, 0.0)
+        assert c.note() == "constant: 26.32 V in every run (at t = 0 s)"
+
+
+def test_constant_metrics_leaves_out_diverged_runs_and_needs_two():
+    from dsclab.verify.sim.metrics import constant_metrics
+    nan = float("nan")
+    rows = [{"m": 1.0, "z": 0.0}, {"m": nan, "z": 0.0}, {"m": 1.0, "z": 0.0}]
+    found = constant_metrics(rows, ("m", "z"))
+    assert found["m"].n == 2 and found["m"].n_total == 3 and found["m"].time is None
+    assert "did not diverge" in found["m"].note() and found["z"].value == 0.0
+    assert constant_metrics(rows[:1], ("m",)) == {}          # one run: nothing to compare
+    assert constant_metrics([{"m": nan}, {"m": nan}], ("m",)) == {}
+    assert "m" in constant_metrics([{"m": 0.0}, {"m": 1e-12}], ("m",), atol=1e-9)
+    with pytest.raises(ValueError, match="rtol"):
+        constant_metrics(rows, ("m",), rtol=-1.0)
+    with pytest.raises(KeyError):
+        constant_metrics(rows, ("nope",))
+
+
+def test_axis_labels_name_every_unit_and_never_print_a_dash():
+    from dsclab.verify.sim.metrics import UNITS, axis_label, with_unit
+    assert "-" not in UNITS.values()
+    assert axis_label("ahat3") == "ahat3 (dimensionless)" and axis_label("energy") == "energy (V²·s)"
+    assert with_unit("3.6", "ahat2") == "3.6" and with_unit("8.3", "max_u_late") == "8.3 V"

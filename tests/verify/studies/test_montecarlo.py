@@ -103,3 +103,27 @@ def test_band_fraction_and_outputs(short, tmp_path):
     assert "within the tracking band" in text and "rank-correlated" in text
     with pytest.raises(ScenarioError, match="--band"):
         montecarlo(short, n=2, band=-1.0, options=OPTS)
+
+
+def test_a_constant_metric_is_reported_and_not_drawn(short, tmp_path):
+    """max |u| is the t = 0 spike in every run: said once, greyed; the late peak varies."""
+    mc = montecarlo(short, n=6, spread=0.2, seed=0, options=OPTS, worst=0, out=tmp_path)
+    const = mc.constant()
+    assert "max_u" in const and "max_u_late" not in const and const["max_u"].time == 0.0
+    assert const["max_u"].value == pytest.approx(mc.nominal["max_u"], rel=1e-12)
+    late = mc.values("max_u_late")
+    assert np.ptp(late) > 1e-3 * late.max()                  # the late peak does move
+    assert np.all(mc.values("t_max_u_late") >= OPTS.t0)
+    text = mc.report()
+    assert "max_u: constant: " in text and "not drawn" in text
+    assert "max_u_late" in text and "(constant)" not in text.split("max_u_late", 1)[1].split("\n")[0]
+    data = json.loads((tmp_path / "montecarlo.json").read_text())
+    assert set(data["constant"]) == set(const) and data["constant"]["max_u"]["time"] == 0.0
+
+
+def test_the_constant_flag_flips_when_a_metric_varies(short):
+    """Feed the study rows whose max |u| varies: it is no longer reported constant."""
+    mc = montecarlo(short, n=4, spread=0.2, seed=0, options=OPTS, worst=0)
+    assert "max_u" in mc.constant()
+    mc.rows[1]["max_u"] *= 1.01
+    assert "max_u" not in mc.constant() and "max_u: constant" not in mc.report()

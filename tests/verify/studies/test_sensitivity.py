@@ -108,7 +108,7 @@ def test_metric_expressions_equal_finalize(rng):
     want = finalize(a, duration=60.0, t0=20.0)
     got = metric_expressions(a, 40.0, SMOOTH_METRICS)
     assert got.tolist() == pytest.approx([want[m] for m in SMOOTH_METRICS], rel=1e-15)
-    sym = ca.MX.sym("a", 16)
+    sym = ca.MX.sym("a", a.size)
     f = ca.Function("f", [sym], [metric_expressions(sym, 40.0)])
     assert np.asarray(f(a)).ravel() == pytest.approx(got, rel=1e-15)
     with pytest.raises(ScenarioError, match="metrics: expected smooth metrics"):
@@ -284,3 +284,23 @@ def test_samples_are_applied_to_the_named_gain_or_physical_parameter(tiny):
     assert (s.gains.k1, s.gains.gamma2, s.physical.dm1) == (2.5, 7.0, 0.45)
     assert s.gains.replace(k1=tiny.gains.k1, gamma2=tiny.gains.gamma2) == tiny.gains
     assert s.physical.replace(dm1=tiny.physical.dm1) == tiny.physical
+
+
+def test_a_metric_with_zero_gradient_and_inert_parameters_are_said_so():
+    """Rows and columns at zero (to ZERO_ATOL) are named in the report and greyed in the plot;
+    a row just above the tolerance is not."""
+    from dsclab.verify.studies.sensitivity.local import ZERO_ATOL, LocalSensitivity
+    grad = np.array([[1.0, -0.5, 0.0], [0.0, 0.0, 0.0], [0.0, 3e-9, 0.0]])
+    ls = LocalSensitivity("demo", ("rms_S11", "energy", "ahat4"), ("k1", "k2", "sigma4"),
+                          np.array([2.0, 1.0, 1.0]), np.array([1.0, 1.0, 1.0]), grad, 20.0, 60.0)
+    assert ls.zero_metrics() == ("energy",) and ls.inert_parameters() == ("sigma4",)
+    assert 3e-9 > ZERO_ATOL
+    text = ls.report()
+    assert "energy      gradient zero" in text and "negligible parameters" in text and "sigma4" in text
+    assert ls.to_dict()["zero_gradient"] == ["energy"]
+    assert "ahat4       most sensitive to k2" in text
+    fig = ls.figure()
+    grey = [ax for ax in fig.axes if ax.get_facecolor()[:3] == (0.93, 0.93, 0.93)]
+    assert [ax.get_title() for ax in grey] == ["energy = 1 V²·s"]
+    assert fig.axes[2].get_title() == "ahat4 = 1"                       # no "-" for no unit
+    assert all(ax.get_xlabel() == "∂ln J / ∂ln p (dimensionless)" for ax in fig.axes[:3])

@@ -56,7 +56,7 @@ from ....design.scenario import Scenario, read_toml
 from ....design.usertext import mpl_literal
 from ...sim.batch import default_workers
 from ...sim.budget import check_study
-from ...sim.metrics import METRICS, UNITS, MetricOptions
+from ...sim.metrics import METRICS, UNITS, MetricOptions, axis_label
 from .common import BATCH, _check_metrics, _metric_options, check_batchable, evaluate_in_batches
 
 __all__ = ["Range", "Ranges", "DEFAULT_RANGES", "GLOBAL_METRICS", "METHODS", "DEFAULT_N",
@@ -65,7 +65,8 @@ __all__ = ["Range", "Ranges", "DEFAULT_RANGES", "GLOBAL_METRICS", "METHODS", "DE
 #: The shipped ranges file (``--ranges default``): every gain within ×/÷ 1.3, plus ``dummy``.
 DEFAULT_RANGES = Path(__file__).parent.parent / "data" / "sensitivity_ranges.toml"
 #: Metrics analysed by :func:`global_sensitivity` unless told otherwise.
-GLOBAL_METRICS = ("rms_S11", "rms_S12", "rms_Sbar13", "settle_time", "max_u", "energy")
+GLOBAL_METRICS = ("rms_S11", "rms_S12", "rms_Sbar13", "settle_time", "max_u", "max_u_late",
+                  "energy")
 #: Global methods.
 METHODS = ("morris", "sobol")
 #: Default sample size per method: Morris trajectories; Sobol' base sample N
@@ -305,7 +306,8 @@ class GlobalSensitivity:
         for name in self.metrics:
             ind = self.indices[name]
             lines.append("")
-            lines.append(f"{name} ({UNITS.get(name, '-')}): mean {np.mean(self.Y[:, self.metrics.index(name)]):.4g}")
+            lines.append(f"{axis_label(name)}: mean "
+                         f"{np.mean(self.Y[:, self.metrics.index(name)]):.4g}")
             if self.method == "morris":
                 lines.append(f"  {'parameter':<10}{'mu*':>11}{'±' + pct:>11}{'mu':>11}"
                              f"{'sigma':>11}{'rank':>6}")
@@ -354,6 +356,11 @@ class GlobalSensitivity:
                         error_kw={"lw": 0.7})
             ax.set_yticks(y, self.parameters, fontsize="small")
             ax.set_title(name, fontsize="medium")
+            ax.set_xlabel(f"μ* ({UNITS.get(name) or 'dimensionless'}; each range scaled to "
+                          "[0, 1])" if sconf is None else "Sobol' index (dimensionless)",
+                          fontsize="small")
+            if ax is axes[0] or ax in axes[::ncol]:
+                ax.set_ylabel("parameter", fontsize="small")
             ax.grid(True, axis="x", lw=0.4, alpha=0.6)
             ax.legend(fontsize="x-small", loc="lower right")
         for ax in axes[m:]:

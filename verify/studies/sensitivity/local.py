@@ -16,6 +16,14 @@ J by about that many per cent), as a table and a tornado plot.  The
 gradients agree with central finite differences of the same rollout to a
 relative 10⁻⁵ (``tests/verify/studies/test_sensitivity.py``).
 
+A metric whose normalized sensitivities are all at most :data:`ZERO_ATOL`
+(its gradient is zero to round-off: nothing in the parameters moves it) is
+said so in the report and drawn greyed in the tornado plot; parameters that
+move no metric by more than that are listed (:meth:`LocalSensitivity.zero_metrics`,
+:meth:`LocalSensitivity.inert_parameters`).  The peaks max |u|, max |i_a| and
+their late versions are not smooth and have no gradient here: the sweep and
+the global methods cover them.
+
 Examples
 --------
 >>> from dsclab.design.scenario import Scenario
@@ -50,14 +58,17 @@ from ....design.usertext import mpl_literal
 from ...sim.batch import BatchRunner, compiled_chunk, default_workers
 from ...sim.budget import check_gradient
 from ...sim.errors import DivergenceError
-from ...sim.metrics import _A, N_ACC, SMOOTH_METRICS, UNITS, MetricOptions
+from ...sim.metrics import _A, N_ACC, SMOOTH_METRICS, MetricOptions, with_unit
 from .common import _check_metrics, _metric_options, check_batchable
 
-__all__ = ["ADJOINT_BLOCK", "LocalSensitivity", "local_sensitivity", "metric_expressions",
+__all__ = ["ADJOINT_BLOCK", "ZERO_ATOL", "LocalSensitivity", "local_sensitivity", "metric_expressions",
            "report_summary"]
 
 #: Adjoint directions per reverse sweep (the compiled chunk carries ``adj1`` and ``adj4``).
 ADJOINT_BLOCK = 4
+#: A normalized sensitivity |∂ln J/∂ln p| at most this counts as zero (round-off of the
+#: adjoint sweep is ~1e-12 relative; a 1 % change of p then moves J by < 1e-11).
+ZERO_ATOL = 1e-9
 
 _WRT = {"gains": (Gains.names(), 22), "physical": (PhysicalParams.names(), 0)}
 _RMS = {"rms_S11": 0, "rms_S12": 1, "rms_Sbar13": 2}
@@ -76,7 +87,7 @@ def metric_expressions(a, span, metrics: Sequence[str] = SMOOTH_METRICS):
     Examples
     --------
     >>> import numpy as np
-    >>> a = np.zeros(16); a[0] = 160.0; a[8] = 7.0; a[10:14] = [1, 2, 3, 4]
+    >>> a = np.zeros(N_ACC); a[0] = 160.0; a[8] = 7.0; a[10:14] = [1, 2, 3, 4]
     >>> [float(v) for v in metric_expressions(a, 40.0, ('rms_S11', 'energy', 'ahat3'))]
     [2.0, 7.0, 3.0]
     """
@@ -237,6 +248,25 @@ class LocalSensitivity:
         order = np.argsort(-np.nan_to_num(np.abs(row), nan=-1.0), kind="stable")[:top]
         return [(self.parameters[j], float(row[j])) for j in order]
 
+    def zero_metrics(self, *, atol: float = ZERO_ATOL) -> tuple[str, ...]:
+        """Metrics whose every normalized sensitivity is at most ``atol`` (gradient ≈ 0).
+
+        Examples
+        --------
+        >>> ls = LocalSensitivity('demo', ('energy', 'ahat4'), ('k1', 'k2'), np.array([2.0, 1.0]),
+        ...                       np.array([1.0, 4.0]), np.array([[1.0, 0.0], [0.0, 1e-14]]),
+        ...                       20.0, 60.0)
+        >>> ls.zero_metrics(), ls.inert_parameters()
+        (('ahat4',), ('k2',))
+        """
+        S = np.nan_to_num(np.abs(self.normalized), nan=0.0)
+        return tuple(m for i, m in enumerate(self.metrics) if np.all(S[i] <= atol))
+
+    def inert_parameters(self, *, atol: float = ZERO_ATOL) -> tuple[str, ...]:
+        """Parameters whose normalized sensitivity is at most ``atol`` for every metric."""
+        S = np.nan_to_num(np.abs(self.normalized), nan=0.0)
+        return tuple(p for j, p in enumerate(self.parameters) if np.all(S[:, j] <= atol))
+
     def figure(self):
         """The tornado plot: per metric, bars of ∂ln J/∂ln p sorted by size (a Figure)."""
         from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -250,6 +280,7 @@ class LocalSensitivity:
         FigureCanvasAgg(fig)
         axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False).ravel())
         S = self.normalized
+        zero = self.zero_metrics()
         for i, name in enumerate(self.metrics):
             ax = axes[i]
             row = np.nan_to_num(S[i])
@@ -260,10 +291,16 @@ class LocalSensitivity:
             ax.axvline(0.0, color="k", lw=0.6)
             lim = max(1e-12, float(np.max(np.abs(row))))
             ax.set_xlim(-1.15 * lim, 1.15 * lim)
-            ax.set_title(f"{name} = {self.values[i]:.3g} {UNITS.get(name, '')}".rstrip(),
-                         fontsize="medium")
-            ax.set_xlabel("∂ln J / ∂ln p", fontsize="small")
+            ax.set_title(with_unit(f"{name} = {self.values[i]:.3g}", name), fontsize="medium")
+            ax.set_xlabel("∂ln J / ∂ln p (dimensionless)", fontsize="small")
+            if i % ncol == 0:
+                ax.set_ylabel("parameter", fontsize="small")
             ax.grid(True, axis="x", lw=0.4, alpha=0.6)
+            if name in zero:
+                ax.set_facecolor("0.93")
+                ax.text(0.5, 0.5, f"gradient zero\n(|∂ln J/∂ln p| ≤ {ZERO_ATOL:g}\nfor every "
+                        "parameter)", transform=ax.transAxes, ha="center", va="center",
+                        color="0.35", fontsize="small")
         for ax in axes[m:]:
             ax.set_visible(False)
         fig.suptitle(f"local sensitivity (reverse-mode AD through the run), scenario "
@@ -285,7 +322,9 @@ class LocalSensitivity:
                 "values": [float(v) for v in self.values],
                 "point": [float(v) for v in self.point],
                 "gradient": clean(self.gradient), "normalized": clean(self.normalized),
-                "seconds": self.seconds, "rollout_seconds": self.rollout_seconds}
+                "seconds": self.seconds, "rollout_seconds": self.rollout_seconds,
+                "zero_atol": ZERO_ATOL, "zero_gradient": list(self.zero_metrics()),
+                "negligible_parameters": list(self.inert_parameters())}
 
     def save(self, out: str | Path) -> dict[str, Path]:
         """Write ``sensitivity_local.txt``, ``.json`` and ``tornado.png`` to ``out``."""
@@ -306,9 +345,18 @@ class LocalSensitivity:
                      f"({self.rollout_seconds:.3f} s)" if self.rollout_seconds else "")
             lines.append(f"gradient of {len(self.metrics)} metrics w.r.t. all parameters by "
                          f"reverse-mode AD in {self.seconds:.3f} s{ratio}")
+        zero = self.zero_metrics()
         for name in self.metrics:
+            if name in zero:
+                lines.append(f"  {name:<11} gradient zero: |d ln J / d ln p| <= {ZERO_ATOL:g} "
+                             "for every parameter (no parameter moves it)")
+                continue
             lines.append(f"  {name:<11} most sensitive to " + ", ".join(
                 f"{p} ({s:+.2g})" for p, s in self.ranking(name)))
+        inert = self.inert_parameters()
+        if inert:
+            lines.append(f"  negligible parameters (|d ln J / d ln p| <= {ZERO_ATOL:g} for every "
+                         "metric): " + ", ".join(inert))
         return "\n".join(lines)
 
 

@@ -34,13 +34,23 @@ from ....design.params import Gains, PhysicalParams
 from ....design.scenario import MAX_SEED, Scenario
 from ...sim.budget import check_runs
 
-__all__ = ["SweepError", "DaskMissingError", "SchedulerError", "PARAMETERS", "KEY_METRICS",
+__all__ = ["SweepError", "DaskMissingError", "SchedulerError", "PARAMETERS", "PARAMETER_UNITS",
+           "KEY_METRICS",
            "MODES", "Axis", "SweepSpec", "SweepRun", "parse_axis", "sweep_runs", "seed_values"]
 
 #: Parameters a sweep can vary: the gains, ``sigma`` (σ1..σ4 together), the physical parameters.
 PARAMETERS = (*Gains.names(), "sigma", *PhysicalParams.names())
-#: Metrics drawn in the plots.
-KEY_METRICS = ("rms_S11", "max_u", "energy", "settle_time")
+#: Units of the parameters, for axis labels ("SI" where the paper prints none or an odd one:
+#: the gains, d11/d22 printed as "m", d_m; "" for a dimensionless number).
+PARAMETER_UNITS = {**{g: "SI" for g in Gains.names()}, "tau2": "s", "tau3": "s", "sigma": "SI",
+                   "R": "m", "d": "m", "r": "m", "m_c": "kg", "m_w": "kg", "I_c": "kg·m²",
+                   "I_w": "kg·m²", "I_m": "kg·m²", "d11": "SI", "d22": "SI", "ra1": "Ω",
+                   "ra2": "Ω", "la1": "H", "la2": "H", "ke1": "V·s/rad", "ke2": "V·s/rad",
+                   "kt1": "N·m/A", "kt2": "N·m/A", "n1": "", "n2": "", "dm1": "SI", "dm2": "SI"}
+#: Metrics drawn in the plots: the rms position error, when it settles, the control energy,
+#: the initial voltage spike (whole-run max |u|, at t = 0 on the paper's scenarios) and the
+#: peaks of |u| and |i_a| after T0.
+KEY_METRICS = ("rms_S11", "settle_time", "energy", "max_u", "max_u_late", "max_ia_late")
 #: Sweep modes: one parameter at a time, or the Cartesian product.
 MODES = ("oat", "grid")
 

@@ -46,7 +46,7 @@ import numpy as np
 
 from ....design.outdir import prepare_output_dir
 from ....design.scenario import Scenario
-from ...sim.metrics import METRICS, UNITS, MetricOptions
+from ...sim.metrics import METRICS, MetricOptions, constant_metrics, with_unit
 from .spec import KEY_METRICS, SweepError, SweepRun, SweepSpec
 
 __all__ = ["FORMAT", "SweepResult", "read_results"]
@@ -242,6 +242,18 @@ def _open_output(out: Path, definition: dict, digest: str, columns: list[str],
             old = old_meta.get("definition", {})
             diff = [k for k in definition
                     if old.get(k) != json.loads(json.dumps(definition[k]))]
+            old_cols = old.get("columns")
+            if diff == ["columns"] and isinstance(old_cols, list):
+                new = [c for c in columns if c not in old_cols]
+                gone = [c for c in old_cols if c not in columns]
+                raise SweepError(
+                    "--resume", "a results.csv with this dsclab's metric columns",
+                    str(results),
+                    detail="written by a dsclab with other metrics: "
+                           + "; ".join(p for p in (
+                               f"it lacks {', '.join(new)}" if new else "",
+                               f"{', '.join(gone)} no longer computed" if gone else "")
+                               if p) + "; use --force to start over")
             raise SweepError("--resume", f"the sweep recorded in {meta_path}",
                              detail="this one differs in " + (", ".join(diff) or "its hash")
                                     + "; use --force to start over")
@@ -321,15 +333,34 @@ class SweepResult:
             if not sel:
                 continue
             parts = []
+            const = constant_metrics(sel, KEY_METRICS)
             for m in KEY_METRICS:
                 v = np.array([r[m] for r in sel], dtype=float)
                 v = v[np.isfinite(v)]
-                if v.size:
-                    parts.append(f"{m} {v.min():.4g}..{v.max():.4g} {UNITS[m]}")
+                if m in const:
+                    parts.append(f"{m} constant {with_unit(f'{const[m].value:.4g}', m)}")
+                elif v.size:
+                    parts.append(f"{m} {with_unit(f'{v.min():.4g}..{v.max():.4g}', m)}")
             div = sum(1 for r in sel if r["diverged"])
             parts.append(f"diverged {div}/{len(sel)}")
             lines.append(f"  {name:8s} " + ", ".join(parts))
+        for m, c in constant_metrics(rows, KEY_METRICS).items():
+            lines.append(f"  {m} over the whole sweep: {c.note()}; greyed in the plots")
+        t_peak = np.array([r.get("t_max_u", np.nan) for r in rows], dtype=float)
+        t_peak = t_peak[np.isfinite(t_peak)]
+        if t_peak.size:
+            at0 = int(np.sum(t_peak == 0.0))
+            lines.append(f"  (max_u: over the whole run, reached at t = 0 in {at0} of "
+                         f"{t_peak.size} finite runs; max_u_late, max_ia_late: after T0 = "
+                         f"{self._t0():g} s)")
         return lines
+
+    def _t0(self) -> float:
+        try:
+            meta = json.loads(self.meta.read_text(encoding="utf-8"))
+            return float(meta["definition"]["metric_options"]["t0"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return float("nan")
 
     def report(self) -> str:
         """A few lines for the terminal."""
