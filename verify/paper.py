@@ -6,12 +6,15 @@ the rms difference per panel.  Later features add a step to :data:`PAPER_STEPS`.
 
 Output directory layout::
 
-    DIR/fig2.png, DIR/fig3.png          noisy run (solid), noise-free run (dashed), paper (markers);
+    DIR/fig2.png, DIR/fig3.png          noisy run (solid), noise-free run (dashed), paper (markers,
+                                        only when the scenario tracks the paper's reference
+                                        from its initial state);
                                         Fig. 2(b)-(d) also backstepping (dash-dot), as in the paper
     DIR/noise/trace.npz, summary.json   the paper's run, τ_d ~ N(0, 0.5)
     DIR/noise-free/trace.npz, ...       the same without disturbance
     DIR/backstepping/trace.npz, ...     the paper's run with the backstepping baseline
-    DIR/comparison.txt, comparison.json  rms difference to the digitized curves, per panel
+    DIR/comparison.txt, comparison.json  rms difference to the digitized curves per panel, as a
+                                        ratio to the reading uncertainty, flagged above 3x
     DIR/checks.txt, checks.json         ``dsclab check``: every derivation step with its verdict
     DIR/complexity.txt, .json, .png     Remark 3 measured: DSC vs backstepping, level by level
     DIR/adaptation.txt, .json, .png     Remark 6: sigma-mod, e-mod, projection over 600 s
@@ -71,7 +74,7 @@ def _step_simulate(ctx: PaperContext) -> None:
         ctx.runs[key] = run_simulation(scen, ctx.out / key, progress=ctx.progress, figures=False)
         ctx.files.update({f"{key}/{k}": v for k, v in ctx.runs[key].files.items()})
     from .report.figures import save_figures
-    ctx.files.update(save_figures(ctx.runs["noise"].trace, ctx.out,
+    ctx.files.update(save_figures(ctx.runs["noise"].trace, ctx.out, scenario=ctx.scenario,
                                   other=ctx.runs["noise-free"].trace, other_label="noise-free",
                                   backstepping=ctx.runs["backstepping"].trace))
     for key, run in ctx.runs.items():
@@ -93,11 +96,20 @@ def _step_simulate(ctx: PaperContext) -> None:
 
 
 def _step_compare(ctx: PaperContext) -> None:
-    from .report.paper_data import compare
+    from .report.paper_data import compare, compares_with_paper
     texts, data = [], {}
+    if not compares_with_paper(ctx.scenario):
+        # the digitized curves belong to another manoeuvre: distances to them mean nothing
+        for key in ctx.runs:
+            texts.append(f"# {key}: not compared: the scenario does not track the paper's "
+                         "reference from the paper's initial state\n")
+            data[key] = None
     for key, run in ctx.runs.items():
+        if key in data:
+            continue
         cmp = compare(run.trace, controller="backstepping" if key == "backstepping" else "dsc")
-        data[key] = cmp.to_dict()
+        data[key] = {"panels": cmp.to_dict(), "flagged": [r.panel for r in cmp.flagged()],
+                     "summary": cmp.summary_line()}
         texts.append(f"# {key} run vs the paper's digitized curves\n{cmp.to_text()}\n")
     (ctx.out / "comparison.txt").write_text("\n".join(texts), encoding="utf-8")
     ctx.files["comparison.txt"] = ctx.out / "comparison.txt"

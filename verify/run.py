@@ -58,8 +58,13 @@ class RunResult:
             if v["rms"] is not None:
                 lines.append(f"  {name:7s} after {s['t_settle']:g} s: rms {v['rms']:.4g}, "
                              f"max |.| {v['max_abs']:.4g}")
-        lines.append(f"  max |u| = {s['max_abs_u']:.4g} V; final ahat = "
-                     + ", ".join(f"{a:.4g}" for a in s["final_ahat"]))
+        lines.append(f"  max |u| = {s['max_abs_u']:.4g} V at t = {s['t_max_abs_u']:.4g} s, "
+                     f"max |i_a| = {s['max_abs_ia']:.4g} A at t = {s['t_max_abs_ia']:.4g} s")
+        if s.get("max_abs_u_late") is not None:
+            lines.append(f"  after {s['t_settle']:g} s: max |u| = {s['max_abs_u_late']:.4g} V at "
+                         f"t = {s['t_max_abs_u_late']:.4g} s, max |i_a| = "
+                         f"{s['max_abs_ia_late']:.4g} A at t = {s['t_max_abs_ia_late']:.4g} s")
+        lines.append("  final ahat = " + ", ".join(f"{a:.4g}" for a in s["final_ahat"]))
         lines += [f"  wrote {p}" for p in self.files.values()]
         return "\n".join(lines)
 
@@ -68,6 +73,10 @@ def run_simulation(scenario: Scenario, out: str | Path, *, progress: bool = Fals
                    figures: bool = True, other: Trace | None = None,
                    other_label: str | None = None, controller_lib=None) -> RunResult:
     """Simulate ``scenario`` and write ``trace.npz``, ``summary.json`` (and the figures) to ``out``.
+
+    The figures (``fig2.png``, ``fig3.png``) carry the paper's digitized curves
+    only when :func:`~dsclab.verify.report.paper_data.compares_with_paper`
+    holds for ``scenario``.
 
     A diverged run writes ``trace_partial.npz`` (finite samples only) and a
     summary with the divergence, then re-raises :class:`DivergenceError`; a run
@@ -96,5 +105,7 @@ def run_simulation(scenario: Scenario, out: str | Path, *, progress: bool = Fals
              "summary": write_json(out / "summary.json", summary)}
     if figures:
         from .report.figures import save_figures
-        files.update(save_figures(trace, out, other=other, other_label=other_label))
+        # the paper's digitized curves only when the scenario tracks the paper's reference
+        files.update(save_figures(trace, out, scenario=scenario, other=other,
+                                  other_label=other_label))
     return RunResult(trace, summary, files)

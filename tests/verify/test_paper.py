@@ -68,3 +68,26 @@ def test_the_main_job_runs_a_scenario_shorter_than_the_settling_time(tmp_path):
     assert ctx.lines[0].startswith("noise     : no rms after 20 s (the run ends at 0.05 s)")
     assert (tmp_path / "comparison.txt").exists() and (tmp_path / "tornado.png").exists()
     assert any("sensitivit" in ln.lower() for ln in ctx.lines[4:])
+
+
+def test_the_comparison_step_flags_panels_and_skips_other_manoeuvres(tmp_path):
+    from dsclab.verify.report.paper_data import compares_with_paper
+    paper = Scenario.load("paper").with_simulation(duration=2.0)
+    ctx = SimpleNamespace(scenario=paper, out=tmp_path, progress=False, files={}, lines=[],
+                          runs={})
+    _step_simulate(ctx)
+    _step_compare(ctx)
+    import json
+    data = json.loads((tmp_path / "comparison.json").read_text(encoding="utf-8"))
+    assert set(data["noise"]) == {"panels", "flagged", "summary"}
+    assert data["noise"]["summary"] in (tmp_path / "comparison.txt").read_text(encoding="utf-8")
+    assert all(p["flagged"] == (p["ratio"] is not None and p["ratio"] > 3.0)
+               for p in data["noise"]["panels"].values())
+    # another reference: the same step writes no distances to the paper's curves
+    import dataclasses
+    other = paper.replace(initial=dataclasses.replace(paper.initial, robot=(2.5, 1.5, 0.0)))
+    assert not compares_with_paper(other)
+    ctx.scenario = other
+    _step_compare(ctx)
+    text = (tmp_path / "comparison.txt").read_text(encoding="utf-8")
+    assert "not compared" in text and "rms/unc." not in text

@@ -27,7 +27,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
         description="Simulate the closed loop (robot kinematics, dynamics, DC motors, DSC "
                     "controller, reference robot) of a scenario. Writes DIR/trace.npz, "
                     "DIR/summary.json, DIR/fig2.png and DIR/fig3.png (with the paper's "
-                    "digitized curves overlaid).")
+                    "digitized curves overlaid when the scenario tracks the paper's reference "
+                    "from the paper's initial state, whatever its gains, noise or integrator).")
     add_run_options(sim)
     sim.add_argument("--noise", choices=("on", "off"), default=None,
                      help="disturbance torque on or off (default: as in the scenario)")

@@ -4,7 +4,11 @@ The curves ship with the package in ``data/`` (see ``data/README.md`` for how th
 were read, the column meanings and the reading uncertainty).  :func:`paper_curves`
 loads them once; :func:`compare` interpolates a :class:`~dsclab.verify.sim.trace.Trace`
 at the digitized times and reports, per panel, how far the simulation is from the
-paper next to how precisely the paper could be read (:data:`UNCERTAINTY`).
+paper next to how precisely the paper could be read (:data:`UNCERTAINTY`), their ratio, and a flag for every panel
+whose rms difference exceeds :data:`FLAG_RATIO` times the reading uncertainty.
+:func:`compares_with_paper` says whether a scenario (or a trace) can be compared
+with these curves at all: it must track the paper's reference from the paper's
+initial state.
 
 Differences are *simulation minus paper*.
 
@@ -29,10 +33,11 @@ from typing import Mapping
 
 import numpy as np
 
+from ...design.scenario import Scenario
 from ..sim.trace import Trace
 
 __all__ = ["PaperCurves", "PanelDiff", "Comparison", "paper_curves", "compare",
-           "UNCERTAINTY", "DATA_DIR"]
+           "compares_with_paper", "UNCERTAINTY", "DATA_DIR", "FLAG_RATIO", "PAPER_HORIZON"]
 
 #: Folder of the shipped CSV files and their README.
 DATA_DIR = Path(__file__).parent / "data"
@@ -45,6 +50,15 @@ UNCERTAINTY: Mapping[str, float] = MappingProxyType({
     "u1": 0.1, "u2": 0.16, "a1hat": 0.03, "a2hat": 0.06, "a3hat": 0.00012,
     "a4hat": 0.02e-5, "path_x": 0.05, "path_y": 0.015,
 })
+
+#: A panel is flagged when its rms difference to the paper exceeds this many times its
+#: reading uncertainty (:attr:`PanelDiff.flagged`).  3 is well past what reading alone
+#: explains: the uncertainty is a 2-sigma bound, so 3x is a 6-sigma reading error.
+FLAG_RATIO = 3.0
+
+#: The time span of the paper's Fig. 2 and Fig. 3 (s); :func:`compares_with_paper`
+#: compares reference schedules over it.
+PAPER_HORIZON = 60.0
 
 #: Digitized column → (figure, trace signal, row) for the columns a simulation has.
 _PAIRS = {
@@ -166,6 +180,16 @@ class PanelDiff:
     uncertainty : float
         Typical 2-sigma reading error (:data:`UNCERTAINTY`; for the path the
         length of the (x, y) error vector).
+    sim_rms : float
+        rms of the simulated values at the same points (NaN for the path, or
+        when not given).
+
+    Examples
+    --------
+    >>> r = PanelDiff('a4hat', 120, 6.4e-5, 6.5e-5, -6.4e-5, 60.0, 't', 6.7e-5, 2e-7,
+    ...               sim_rms=3.3e-6)
+    >>> round(r.ratio), r.flagged, r.direction, round(r.scale_ratio, 3)
+    (320, True, 'low', 0.049)
     """
 
     panel: str
@@ -177,13 +201,63 @@ class PanelDiff:
     at_axis: str
     paper_rms: float
     uncertainty: float
+    sim_rms: float = math.nan
+
+    @property
+    def ratio(self) -> float:
+        """rms difference / reading uncertainty (NaN when nothing was compared)."""
+        return self.rms_diff / self.uncertainty if self.uncertainty > 0 else math.nan
+
+    @property
+    def flagged(self) -> bool:
+        """Whether :attr:`ratio` exceeds :data:`FLAG_RATIO` (False when NaN)."""
+        return bool(self.ratio > FLAG_RATIO)
+
+    @property
+    def direction(self) -> str:
+        """``'low'`` / ``'high'`` when the simulation is mostly below / above the paper.
+
+        "Mostly" means the mean difference is more than half the rms difference
+        (of one sign over most of the panel); ``'both signs'`` otherwise; ``''``
+        for the path (distances have no sign) and when nothing was compared.
+        """
+        if self.at_axis != "t" or not math.isfinite(self.mean_diff) or self.n == 0:
+            return ""
+        if self.mean_diff < -0.5 * self.rms_diff:
+            return "low"
+        if self.mean_diff > 0.5 * self.rms_diff:
+            return "high"
+        return "both signs"
+
+    @property
+    def scale_ratio(self) -> float:
+        """rms of the simulation / rms of the paper over the compared points (NaN if unknown)."""
+        if not (math.isfinite(self.sim_rms) and math.isfinite(self.paper_rms)) \
+                or self.paper_rms == 0:
+            return math.nan
+        return self.sim_rms / self.paper_rms
+
+    def flag_text(self) -> str:
+        """``''``, or ``'> 3x'`` followed by the :attr:`direction` when flagged."""
+        if not self.flagged:
+            return ""
+        d = self.direction
+        return f"> {FLAG_RATIO:g}x" + (f" {d}" if d in ("low", "high") else "")
 
 
-_HEADER = ("panel", "n", "rms diff", "max diff @ t", "paper rms", "reading unc.")
+_HEADER = ("panel", "n", "rms diff", "max diff @ t", "paper rms", "reading unc.", "rms/unc.",
+           "flag")
+#: Derived :class:`PanelDiff` values written by :meth:`Comparison.to_dict` beside its fields.
+_DERIVED = ("ratio", "flagged", "direction", "scale_ratio")
 
 
 def _fmt(v: float) -> str:
     return "-" if not math.isfinite(v) else f"{v:.3g}"
+
+
+def _times(v: float) -> str:
+    """A ratio as '16x', '0.05x' (2 significant digits)."""
+    return f"{v:.2g}x" if v < 100 else f"{v:.0f}x"
 
 
 @dataclass(frozen=True)
@@ -194,10 +268,11 @@ class Comparison:
     --------
     >>> c = Comparison(rows=[PanelDiff('u1', 3, 0.5, 1.0, 0.2, 4.5, 't', 5.0, 0.1)])
     >>> print(c.to_text())
-    panel  n  rms diff  max diff @ t  paper rms  reading unc.
-    u1     3       0.5     1 @ t=4.5          5           0.1
-    >>> c.row('u1').rms_diff
-    0.5
+    panel  n  rms diff  max diff @ t  paper rms  reading unc.  rms/unc.  flag
+    u1     3       0.5     1 @ t=4.5          5           0.1         5  > 3x
+    1 of 1 panel differs from the paper by more than 3x the reading uncertainty: u1 5x.
+    >>> c.row('u1').rms_diff, [r.panel for r in c.flagged()]
+    (0.5, ['u1'])
     """
 
     rows: list[PanelDiff]
@@ -209,32 +284,84 @@ class Comparison:
                 return r
         raise KeyError(panel)
 
+    def flagged(self) -> list[PanelDiff]:
+        """The rows whose rms difference exceeds :data:`FLAG_RATIO` x the reading uncertainty."""
+        return [r for r in self.rows if r.flagged]
+
+    def summary_line(self) -> str:
+        """One line: how many compared panels are flagged, which, by how much, low or high.
+
+        A panel with no digitized point inside the run is not counted (and is
+        named at the end).  A flagged panel whose simulation is mostly low or
+        high says so, with the ratio of the simulation's rms to the paper's.
+
+        Examples
+        --------
+        >>> rows = [PanelDiff('a4hat', 120, 6.4e-5, 6.5e-5, -6.4e-5, 60.0, 't', 6.7e-5, 2e-7,
+        ...                   sim_rms=3.3e-6),
+        ...         PanelDiff('u1', 120, 0.2, 0.7, 0.0, 4.0, 't', 5.0, 0.1)]
+        >>> Comparison(rows=rows).summary_line()
+        "1 of 2 panels differ from the paper by more than 3x the reading uncertainty: a4hat 320x (low, the simulation's rms is 0.049x the paper's, about 20x low)."
+        """
+        done = [r for r in self.rows if r.n > 0]
+        bad = [r for r in done if r.flagged]
+        verb = "differs" if len(done) == 1 and len(bad) <= 1 else "differ"
+        head = (f"{len(bad)} of {len(done)} panel{'s' if len(done) != 1 else ''} {verb} from "
+                f"the paper by more than {FLAG_RATIO:g}x the reading uncertainty")
+        parts = []
+        for r in bad:
+            text = f"{r.panel} {_times(r.ratio)}"
+            if r.direction in ("low", "high"):
+                scale = r.scale_ratio
+                if not math.isfinite(scale):
+                    text += f" ({r.direction})"
+                else:
+                    text += f" ({r.direction}, the simulation's rms is {scale:.2g}x the paper's"
+                    text += f", about {1 / scale:.2g}x low)" if scale < 0.5 else \
+                        (f", about {scale:.2g}x high)" if scale > 2 else ")")
+            parts.append(text)
+        line = head + (": " + ", ".join(parts) if parts else "") + "."
+        skipped = [r.panel for r in self.rows if r.n == 0]
+        if skipped:
+            line += f" Not compared (no digitized point in the run): {', '.join(skipped)}."
+        return line
+
     def to_dict(self) -> dict[str, dict]:
-        """panel → fields of its :class:`PanelDiff`, JSON-ready (NaN becomes None).
+        """panel → fields of its :class:`PanelDiff` and its derived ``ratio``, ``flagged``,
+        ``direction``, ``scale_ratio``, JSON-ready (NaN becomes None).
 
         Examples
         --------
         >>> d = Comparison(rows=[PanelDiff('path', 2, 0.1, 0.2, 0.1, 3.0, 'x', math.nan, 0.05)])
         >>> d.to_dict()['path']['paper_rms'] is None, d.to_dict()['path']['at']
         (True, 3.0)
+        >>> d.to_dict()['path']['ratio'], d.to_dict()['path']['flagged']
+        (2.0, False)
         """
         def clean(v):
             return None if isinstance(v, float) and not math.isfinite(v) else v
-        return {r.panel: {k: clean(v) for k, v in asdict(r).items() if k != "panel"}
+        return {r.panel: {k: clean(v) for k, v in
+                          [*asdict(r).items(), *((k, getattr(r, k)) for k in _DERIVED)]
+                          if k != "panel"}
                 for r in self.rows}
 
-    def to_text(self) -> str:
-        """An aligned plain-text table, one header line then one line per panel."""
+    def to_text(self, *, summary: bool = True) -> str:
+        """An aligned plain-text table (a header line, one line per panel), then
+        :meth:`summary_line` unless ``summary`` is False."""
         mx = [_fmt(r.max_diff) for r in self.rows]
         at = [f"{r.at_axis}={_fmt(r.at)}" for r in self.rows]
         wm, wa = (max(map(len, c), default=0) for c in (mx, at))
         cells = [_HEADER] + [
             (r.panel, str(r.n), _fmt(r.rms_diff), f"{m:>{wm}} @ {a:<{wa}}", _fmt(r.paper_rms),
-             _fmt(r.uncertainty)) for r, m, a in zip(self.rows, mx, at)]
+             _fmt(r.uncertainty), _fmt(r.ratio), r.flag_text())
+            for r, m, a in zip(self.rows, mx, at)]
         widths = [max(len(c[j]) for c in cells) for j in range(len(_HEADER))]
-        return "\n".join("  ".join(c.ljust(w) if j == 0 else c.rjust(w)
-                                    for j, (c, w) in enumerate(zip(row, widths))).rstrip()
-                          for row in cells)
+        lines = ["  ".join(c.ljust(w) if j in (0, len(_HEADER) - 1) else c.rjust(w)
+                           for j, (c, w) in enumerate(zip(row, widths))).rstrip()
+                 for row in cells]
+        if summary:
+            lines.append(self.summary_line())
+        return "\n".join(lines)
 
 
 def _panel_diff(panel: str, t: np.ndarray, sim: np.ndarray, paper: np.ndarray) -> PanelDiff:
@@ -246,7 +373,7 @@ def _panel_diff(panel: str, t: np.ndarray, sim: np.ndarray, paper: np.ndarray) -
     return PanelDiff(panel=panel, n=int(d.size), rms_diff=float(np.sqrt(np.mean(d**2))),
                      max_diff=float(abs(d[k])), mean_diff=float(np.mean(d)), at=float(t[k]),
                      at_axis="t", paper_rms=float(np.sqrt(np.mean(paper**2))),
-                     uncertainty=UNCERTAINTY[panel])
+                     uncertainty=UNCERTAINTY[panel], sim_rms=float(np.sqrt(np.mean(sim**2))))
 
 
 def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
@@ -330,3 +457,92 @@ def compare(trace: Trace, curves: PaperCurves | None = None, *,
     if controller == "dsc":
         rows.append(_path_diff(trace, curves))
     return Comparison(rows=rows)
+
+
+# --- which runs the digitized curves belong to --------------------------------------------
+
+#: Tolerances of :func:`compares_with_paper`: initial values and reference velocities equal
+#: to the paper's up to rounding (a hand-written 1.5708 for π/2 is *not* the paper's state,
+#: but the float noise of a compiled reference is).
+_MATCH_RTOL, _MATCH_ATOL = 1e-9, 1e-9
+_MATCH_POINTS = 1201   # sample times of the reference schedules over the paper's horizon
+
+
+@functools.cache
+def _paper_scenario() -> Scenario:
+    return Scenario.paper()
+
+
+def _initial_vector(ini) -> np.ndarray:
+    return np.concatenate([ini.robot, ini.reference, ini.wheel_velocity, ini.current,
+                           ini.ahat]).astype(float)
+
+
+def _close(a, b) -> bool:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return a.shape == b.shape and bool(np.all(np.isfinite(a))) and bool(
+        np.allclose(a, b, rtol=_MATCH_RTOL, atol=_MATCH_ATOL))
+
+
+def _paper_velocities(t: np.ndarray) -> np.ndarray:
+    """(v_r, ω_r) of the paper's schedule at the times ``t``, shape (2, len(t))."""
+    ref = _paper_scenario().reference
+    return np.array([ref.evaluate(float(x))[:2] for x in t]).T.reshape(2, -1)
+
+
+def compares_with_paper(run: Scenario | Trace) -> bool:
+    """Whether ``run`` tracks the paper's reference from the paper's initial state.
+
+    Only then are the digitized curves of Fig. 2 and Fig. 3 a meaningful
+    comparison (the figures draw them, :func:`compare` is worth reading).  The
+    test is on the data, never on the name: the initial state (robot posture,
+    reference pose, wheel velocities, currents, â(0)) and the reference
+    velocities v_r, ω_r over the paper's :data:`PAPER_HORIZON` (or the run's
+    duration when shorter) must equal those of the packaged ``paper``
+    scenario.  Gains, physical parameters, disturbance, integrator, step,
+    controller and adaptation law may differ (so a gain study, a fit to the
+    paper or the backstepping baseline still compares).
+
+    Parameters
+    ----------
+    run
+        A :class:`~dsclab.design.scenario.Scenario`, or a
+        :class:`~dsclab.verify.sim.trace.Trace` (its first samples of ``x1``,
+        ``ref``, ``x2``, ``x3``, ``ahat`` and its ``ref`` rows v_r, ω_r are used).
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from dsclab.design.schedule import Schedule
+    >>> paper = Scenario.load('paper')
+    >>> compares_with_paper(paper), compares_with_paper(paper.with_noise(False))
+    (True, True)
+    >>> circle = paper.replace(name='paper', reference=Schedule.from_list(
+    ...     [{'t_start': 0, 't_end': 60, 'v_offset': 0.5, 'omega_offset': 0.1}]))
+    >>> compares_with_paper(circle)   # named "paper", but another reference
+    False
+    """
+    paper = _paper_scenario()
+    # duck-typed (not isinstance), so a module imported under a second name still works
+    if hasattr(run, "initial") and hasattr(run, "reference"):
+        if not _close(_initial_vector(run.initial), _initial_vector(paper.initial)):
+            return False
+        end = min(PAPER_HORIZON, run.simulation.duration)
+        t = np.linspace(0.0, end, _MATCH_POINTS)
+        mine = np.array([run.reference.evaluate(float(x))[:2] for x in t]).T
+        return _close(mine, _paper_velocities(t))
+    if not all(hasattr(run, k) for k in ("t", "x1", "ref", "x2", "x3", "ahat")):
+        raise TypeError(f"expected a Scenario or a Trace, got {type(run).__name__}")
+    if run.n == 0:
+        return False
+    first = np.concatenate([run.x1[:, 0], run.ref[:3, 0], run.x2[:, 0], run.x3[:, 0],
+                            run.ahat[:, 0]])
+    if not _close(first, _initial_vector(paper.initial)):
+        return False
+    keep = np.flatnonzero(np.isfinite(run.t) & (run.t <= PAPER_HORIZON + 1e-9))
+    keep = keep[np.unique(np.linspace(0, keep.size - 1, min(keep.size, _MATCH_POINTS))
+                          .round().astype(int))]
+    return _close(run.ref[3:5, keep], _paper_velocities(run.t[keep]))

@@ -7,7 +7,10 @@ runs the scenario's reference again and again (with the paper's Gaussian
 disturbance on) for ``duration`` seconds under each scheme and compares
 
 * the tracking error S1 = (S11, S12, S̄13): rms and max |·| over the first
-  and over the last ``window`` seconds, and rms ‖S1‖ per window;
+  and over the last ``window`` seconds, and per window the rms position
+  error ‖(S11, S12)‖ (m) and the rms heading error |S̄13| (rad), kept apart
+  because their units differ (``window_rms_S1``, ‖S1‖ over all three, mixes
+  m and rad and is kept in the JSON only for older readers);
 * the peak |u| over the run (and per window);
 * the estimates: final value, maximum, minimum, and the slope of a linear fit
   over the last ``slope_window`` seconds (the drift rate);
@@ -96,6 +99,16 @@ FILES = ("adaptation.png", "adaptation.json", "adaptation.txt")
 _SEAMS = ("ramp", "jump")
 _S1_NAMES = ("S11", "S12", "Sbar13")
 _PLOT_STEP = 0.1   # s between the stored points of the â curves
+#: y labels of the â panels: a1 = 1/r, a2 = R/r, a3 = ‖W1‖², a4 = ‖W2‖² (W of (19), (20)).
+_AHAT_YLABELS = ("â1 (1/m)", "â2 (1)", "â3, estimate of ‖W1‖² (SI)",
+                 "â4, estimate of ‖W2‖² (SI)")
+#: The per-window panels of :meth:`AdaptationStudy.figure`: one unit per axis.
+_WINDOW_PANELS = (
+    ("window_rms_position", "(e) rms position error per {w:g} s window",
+     "rms ‖(S11, S12)‖ (m)"),
+    ("window_rms_heading", "(f) rms heading error per {w:g} s window", "rms |S̄13| (rad)"),
+    ("window_peak_u", "(g) peak |u| per {w:g} s window", "max |u1|, |u2| (V)"),
+)
 
 
 def _cycle(scenario: Scenario, seam: str, ramp: float):
@@ -171,8 +184,10 @@ class SchemeResult:
         â at the end, its extremes over the run, and the slope (1/s) of a
         linear fit over the last ``slope_window`` seconds.
     window_start, window_rms_S1, window_peak_u : list
-        Per window of ``window`` seconds: start (s), rms ‖(S11, S12, S̄13)‖ and
-        max |u| (V).
+        Per window of ``window`` seconds: start (s), rms ‖(S11, S12, S̄13)‖
+        (mixes m and rad) and max |u| (V).
+    window_rms_position, window_rms_heading : list
+        Per window: rms of ‖(S11, S12)‖ (m) and of S̄13 (rad).
     diverged : bool
         Whether the run stopped with a :class:`~dsclab.verify.sim.errors.DivergenceError`
         (its message in ``divergence``; the metrics cover the samples before).
@@ -200,6 +215,8 @@ class SchemeResult:
     divergence: str | None = None
     seconds: float = 0.0
     run_seconds: float | None = None
+    window_rms_position: list = field(default_factory=list)
+    window_rms_heading: list = field(default_factory=list)
     t_plot: np.ndarray = field(default=None, repr=False, compare=False)
     ahat_plot: np.ndarray = field(default=None, repr=False, compare=False)
 
@@ -214,10 +231,13 @@ class SchemeResult:
         last = t >= duration - window - 1e-9
         tail = t >= duration - slope_window - 1e-9
         starts = [k * window for k in range(int(math.floor(duration / window + 1e-9)))]
-        w_rms, w_u = [], []
+        w_rms, w_u, w_pos, w_head = [], [], [], []
         for a in starts:
             m = (t >= a - 1e-9) & (t < a + window - 1e-9)
             w_rms.append(float(np.sqrt(np.mean(np.sum(S1[:, m]**2, axis=0)))) if m.any() else None)
+            w_pos.append(float(np.sqrt(np.mean(np.sum(S1[:2, m]**2, axis=0)))) if m.any()
+                         else None)
+            w_head.append(float(np.sqrt(np.mean(S1[2, m]**2))) if m.any() else None)
             w_u.append(float(np.max(np.abs(u[:, m]))) if m.any() else None)
         step = max(1, int(round(_PLOT_STEP / float(np.median(np.diff(t)))))) if t.size > 1 else 1
         return cls(
@@ -230,6 +250,7 @@ class SchemeResult:
             min_ahat=tuple(float(v) for v in ahat.min(axis=1)),
             ahat_slope=tuple(_slope(t[tail], ahat[j, tail]) for j in range(4)),
             window_start=starts, window_rms_S1=w_rms, window_peak_u=w_u,
+            window_rms_position=w_pos, window_rms_heading=w_head,
             diverged=divergence is not None, divergence=divergence, seconds=seconds,
             run_seconds=trace.meta.get("run_seconds"),
             t_plot=t[::step].copy(), ahat_plot=ahat[:, ::step].copy())
@@ -237,7 +258,8 @@ class SchemeResult:
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready values (without the stored â curves)."""
         keys = ("scheme", "first", "last", "peak_u", "final_ahat", "max_ahat", "min_ahat",
-                "ahat_slope", "window_start", "window_rms_S1", "window_peak_u", "diverged",
+                "ahat_slope", "window_start", "window_rms_S1", "window_rms_position",
+                "window_rms_heading", "window_peak_u", "diverged",
                 "divergence", "seconds", "run_seconds")
         return {k: (list(v) if isinstance(v, tuple) else v)
                 for k, v in ((k, getattr(self, k)) for k in keys)}
@@ -303,10 +325,12 @@ class AdaptationStudy:
         row("diverged", [("yes" if r.diverged else "no") for r in res], fmt="{}")
         row("run time [s]", [r.seconds for r in res], fmt="{:.2f}")
         lines.append("")
-        lines.append(f"rms ‖S1‖ per {self.window:g} s window (S11, S12 in m, S̄13 in rad):")
-        for r in res:
-            lines.append(f"  {r.scheme:11s}" + " ".join(
-                "—" if v is None else f"{v:.4f}" for v in r.window_rms_S1))
+        for key, what in (("window_rms_position", "rms position error ‖(S11, S12)‖ [m]"),
+                          ("window_rms_heading", "rms heading error S̄13 [rad]")):
+            lines.append(f"{what} per {self.window:g} s window:")
+            for r in res:
+                lines.append(f"  {r.scheme:11s}" + " ".join(
+                    "—" if v is None else f"{v:.4f}" for v in getattr(r, key)))
         lines.append(f"peak |u| per {self.window:g} s window [V]:")
         for r in res:
             lines.append(f"  {r.scheme:11s}" + " ".join(
@@ -326,13 +350,16 @@ class AdaptationStudy:
                 "results": {k: r.to_dict() for k, r in self.results.items()}}
 
     def figure(self):
-        """â1..â4 vs t per scheme, rms ‖S1‖ and peak |u| per window (a matplotlib Figure)."""
+        """â1..â4 vs t per scheme; per window the rms position error (m), the rms heading
+        error (rad) and the peak |u| (V), each on its own axis (a matplotlib Figure)."""
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=(12, 11), layout="constrained")
+        fig = Figure(figsize=(13, 11), layout="constrained")
         FigureCanvasAgg(fig)
-        axes = fig.subplots(3, 2).ravel()
+        grid = fig.add_gridspec(3, 6)
+        axes = [fig.add_subplot(grid[r, c:c + 3]) for r in (0, 1) for c in (0, 3)]
+        axes += [fig.add_subplot(grid[2, c:c + 2]) for c in (0, 2, 4)]
         colors = {"sigma": "C0", "e-mod": "C1", "projection": "C2"}
         styles = {"sigma": "-", "e-mod": "--", "projection": "-."}
         for j in range(4):
@@ -344,11 +371,10 @@ class AdaptationStudy:
                 ax.axhline(self.ahat_max[j], color="0.4", ls=":", lw=0.9,
                            label=f"â_max = {self.ahat_max[j]:g}")
             ax.set_title(f"({'abcd'[j]}) estimate â{j + 1}", loc="left")
-            ax.set_xlabel("t (s)")
+            ax.set_xlabel("time t (s)")
+            ax.set_ylabel(_AHAT_YLABELS[j])
             ax.set_xlim(0.0, self.duration)
-        for ax, key, title, ylabel in (
-                (axes[4], "window_rms_S1", f"(e) rms ‖S1‖ per {self.window:g} s window", "rms ‖S1‖"),
-                (axes[5], "window_peak_u", f"(f) peak |u| per {self.window:g} s window", "V")):
+        for ax, (key, title, ylabel) in zip(axes[4:], _WINDOW_PANELS):
             for name, r in self.results.items():
                 x = [a + self.window / 2 for a, v in zip(r.window_start, getattr(r, key))
                      if v is not None]
@@ -356,7 +382,7 @@ class AdaptationStudy:
                 ax.plot(x, y, color=colors.get(name), ls=styles.get(name, "-"), marker="o",
                         ms=4, lw=1.1, label=name)
             ax.set_yscale("log")
-            ax.set_title(title, loc="left")
+            ax.set_title(title.format(w=self.window), loc="left")
             ax.set_xlabel("window centre t (s)")
             ax.set_ylabel(ylabel)
             ax.set_xlim(0.0, self.duration)

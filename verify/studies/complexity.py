@@ -50,7 +50,16 @@ from ...symbolic.backstepping import BACKSTEPPING_INPUTS, backstepping_chain
 from ...symbolic.controller import CONTROLLER_INPUTS, controller_chain
 from ...symbolic.symbols import u1, u2
 
-__all__ = ["LEVELS", "ComplexityRow", "ComplexityTable", "complexity", "measure_chain"]
+__all__ = ["LEVELS", "PLOT_MEASURES", "ComplexityRow", "ComplexityTable", "complexity",
+           "measure_chain"]
+
+#: The panels of :meth:`ComplexityTable.plot`: (row field, title, y label with unit).
+PLOT_MEASURES = (
+    ("output_ops", "(a) ops of the output (expanded)", "operations (count, log scale)"),
+    ("output_ops_cse", "(b) ops of the output after cse", "operations (count, log scale)"),
+    ("n_instructions", "(c) CasADi instructions per call", "instructions (count, log scale)"),
+    ("ns_per_call", "(d) time per call, compiled C", "time per call (ns, log scale)"),
+)
 
 #: Level → (name, output symbols, symbols evaluated per call besides the output).
 LEVELS = {
@@ -134,11 +143,7 @@ class ComplexityTable:
         fig = Figure(figsize=(10, 7), layout="constrained")
         FigureCanvasAgg(fig)
         axes = fig.subplots(2, 2).ravel()
-        measures = [("output_ops", "ops of the output (expanded)"),
-                    ("output_ops_cse", "ops of the output after cse"),
-                    ("n_instructions", "CasADi instructions per call"),
-                    ("ns_per_call", "time per call, compiled C (ns)")]
-        for ax, (key, title) in zip(axes, measures):
+        for ax, (key, title, ylabel) in zip(axes, PLOT_MEASURES):
             drawn = False
             for ctrl, style in (("dsc", dict(color="C0", marker="o", ls="-")),
                                 ("backstepping", dict(color="C2", marker="s", ls="-."))):
@@ -148,14 +153,16 @@ class ComplexityTable:
                     continue
                 ax.plot([r.level for r in rows], ys, label=ctrl, **style)
                 drawn = True
+            ax.set_title(title, loc="left", fontsize=10)
+            ax.set_ylabel(ylabel)
+            ax.set_xticks([1, 2, 3], ["kinematics", "+ dynamics", "+ actuator"])
+            ax.set_xlabel("design level (Remark 3)")
             if not drawn:
                 ax.text(0.5, 0.5, "not measured (run with timing)", ha="center",
                         transform=ax.transAxes)
-                ax.set_title(title, loc="left", fontsize=10)
                 continue
             ax.set_yscale("log")
-            ax.set_xticks([1, 2, 3], ["kinematics", "+ dynamics", "+ actuator"])
-            ax.set_title(title, loc="left", fontsize=10)
+            ax.margins(x=0.12)   # room for the tick labels at the ends
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=8)
         fig.suptitle("Remark 3: DSC vs backstepping along the design chain")

@@ -32,8 +32,9 @@ def _trace(*, t_end: float = 60.0, n: int = 241, scenario: str = "synthetic",
 
 @pytest.fixture(scope="module")
 def figures():
+    """Figures of a made-up run with the paper's curves overlaid on request."""
     tr = _trace()
-    return fig2(tr), fig3(tr)
+    return fig2(tr, paper=paper_curves()), fig3(tr, paper=paper_curves())
 
 
 def _labels(ax):
@@ -75,7 +76,7 @@ def test_trajectory_panel(figures):
     path = _line(ax, "paper, digitized")
     assert path.get_linestyle() == "None" and path.get_marker() == "o"
     np.testing.assert_array_equal(path.get_xydata().T, paper_curves().path)
-    assert _line(ax, "reference").get_linestyle() == "-."
+    assert _line(ax, "reference path").get_linestyle() == "-."
     assert _line(ax, "robot (simulated)").get_linestyle() == "-"
 
 
@@ -140,9 +141,14 @@ def test_other_trace_is_a_thin_dashed_line():
     for ax in f2.axes:
         line = _line(ax, "noise-free")
         assert line.get_linestyle() == "--" and line.get_linewidth() < 1.0
+        # above the (thicker) DSC line, so it stays visible where they overlap
+        dsc = ax.get_lines()[0 if ax is not f2.axes[0] else 1]
+        assert line.get_zorder() > dsc.get_zorder() and line.get_linewidth() < dsc.get_linewidth()
     np.testing.assert_array_equal(_line(f2.axes[0], "noise-free").get_xdata(), other.x1[0])
-    assert {"noise-free (u1)", "noise-free (u2)"} <= set(_labels(f3.axes[0]))
-    assert "noise-free" in _labels(f3.axes[3])
+    # u2 is the same in both made-up runs: its label says so
+    assert {"noise-free (u1)", "noise-free (u2, coincides with the simulated u2)"} <= set(
+        _labels(f3.axes[0]))
+    assert "noise-free (coincides with the simulated â4)" in _labels(f3.axes[3])
 
 
 def test_no_other_lines_without_other(figures):
@@ -154,6 +160,8 @@ def test_no_other_lines_without_other(figures):
 def test_options_are_keyword_only():
     with pytest.raises(TypeError):
         fig2(_trace(), paper_curves())
+    with pytest.raises(TypeError):
+        fig2(_trace(), paper="yes")
     with pytest.raises(TypeError):
         fig3(_trace(), colour="red")
 

@@ -236,11 +236,15 @@ def test_to_text_table(curves):
     tr.x1[0], tr.x1[1] = np.linspace(0, 25, tr.n), 2.0
     lines = compare(tr).to_text().splitlines()
     header = lines[0]
-    for word in ("panel", "n", "rms diff", "max diff @ t", "paper rms", "reading unc."):
+    for word in ("panel", "n", "rms diff", "max diff @ t", "paper rms", "reading unc.",
+                 "rms/unc.", "flag"):
         assert word in header
-    assert len(lines) == 11
+    assert len(lines) == 12
     assert lines[1].split()[:3] == ["S11_dsc", "120", "0.5"]
-    assert lines[-1].startswith("path") and "@ x=" in lines[-1]
+    assert lines[1].endswith("> 3x high")      # 0.5 m above the paper: 250x its 0.002 m
+    assert lines[-2].startswith("path") and "@ x=" in lines[-2]
+    assert lines[-1] == compare(tr).summary_line()
+    lines = lines[:-1]
     # aligned: every "@" in the same column, and each "rms diff" value ends under its header
     assert len({ln.index("@") for ln in lines[1:]}) == 1
     end = header.index("rms diff") + len("rms diff")
@@ -254,7 +258,9 @@ def test_to_dict_is_json_ready(curves):
                       "a3hat", "a4hat", "path"}
     assert d["path"]["paper_rms"] is None
     assert set(d["u1"]) == {"n", "rms_diff", "max_diff", "mean_diff", "at", "at_axis",
-                            "paper_rms", "uncertainty"}
+                            "paper_rms", "uncertainty", "sim_rms", "ratio", "flagged",
+                            "direction", "scale_ratio"}
+    assert d["u1"]["flagged"] is False and d["u1"]["ratio"] == 0.0
     json.loads(json.dumps(d, allow_nan=False))
 
 
@@ -287,6 +293,18 @@ def noise_free():
 def test_simulated_path_is_within_reading_error_of_the_paper(noise_free):
     r = compare(noise_free).row("path")
     assert r.rms_diff < r.uncertainty
+
+
+def test_estimates_far_from_the_paper_are_flagged(noise_free):
+    """â2..â4 differ from Fig. 3 by far more than the reading error; â4 is ~20x low."""
+    cmp = compare(noise_free)
+    flagged = {r.panel for r in cmp.flagged()}
+    assert {"a2hat", "a3hat", "a4hat"} <= flagged and "path" not in flagged
+    a4 = cmp.row("a4hat")
+    assert a4.direction == "low" and a4.scale_ratio < 0.1
+    line = cmp.summary_line()
+    assert line.startswith(f"{len(flagged)} of 10 panels differ")
+    assert "a4hat" in line and "low" in line
 
 
 def test_simulated_errors_are_close_to_the_paper(noise_free):

@@ -150,7 +150,39 @@ def test_metrics_of_a_known_trace():
     assert r.last["S11"] == {"rms": 1.0, "max_abs": 1.0}
     assert r.window_start == [0.0, 5.0]
     np.testing.assert_allclose(r.window_rms_S1, [2.0, 1.0], rtol=1e-15, atol=0)
+    np.testing.assert_allclose(r.window_rms_position, [2.0, 1.0], rtol=1e-15, atol=0)
+    np.testing.assert_allclose(r.window_rms_heading, [0.0, 0.0], rtol=0, atol=0)
     assert r.peak_u == 3.0
     # linear fit over [6, 10]: exact for the lines, 2·t̄ = 16 for t² on a symmetric grid
     np.testing.assert_allclose(r.ahat_slope, [0.5, -1e-7, 0.0, 16.0], rtol=1e-9, atol=1e-12)
     assert r.final_ahat == (6.0, 2.0 - 1e-6, 3.0, 100.0)
+
+
+def test_position_and_heading_are_kept_apart():
+    """S̄13 (rad) enters only the heading rms, S11, S12 (m) only the position rms."""
+    t = np.arange(0.0, 2.0 + 1e-9, 0.01)
+    tr = Trace.empty(t.size)
+    tr.t[:] = t
+    tr.S1[:] = np.vstack([np.full_like(t, 3.0), np.full_like(t, 4.0), np.full_like(t, 0.5)])
+    tr.u[:] = 1.0
+    tr.ahat[:] = 1.0
+    r = SchemeResult.from_trace("sigma", tr, window=1.0, slope_window=1.0)
+    np.testing.assert_allclose(r.window_rms_position, [5.0, 5.0], rtol=1e-14, atol=0)
+    np.testing.assert_allclose(r.window_rms_heading, [0.5, 0.5], rtol=1e-14, atol=0)
+
+
+def test_figure_has_one_unit_per_axis(study):
+    """Every axis has a y label; no axis carries both m and rad; one colour per scheme."""
+    fig = study.figure()
+    assert len(fig.axes) == 7
+    for ax in fig.axes:
+        label = ax.get_ylabel()
+        assert label and ax.get_xlabel(), ax.get_title(loc="left")
+        assert not ("(m)" in label and "(rad)" in label)
+    assert [ax.get_ylabel().rsplit(" ", 1)[-1] for ax in fig.axes[4:]] == ["(m)", "(rad)", "(V)"]
+    for ax in fig.axes:
+        schemes = [ln for ln in ax.get_lines() if ln.get_label() in SCHEMES]
+        assert len({ln.get_color() for ln in schemes}) == len(SCHEMES)
+    text = study.report()
+    assert "rms position error" in text and "rms heading error" in text
+    assert "S11, S12 in m, S̄13 in rad" not in text

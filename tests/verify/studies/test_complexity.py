@@ -67,3 +67,16 @@ def test_compiled_timing_and_files(tmp_path):
 def test_bad_level():
     with pytest.raises(ValueError, match="levels"):
         complexity(levels=(4,), timing=False)
+
+
+def test_plot_labels_every_axis_with_its_unit(table):
+    """Each panel names its quantity and unit on y, the design level on x; two colours."""
+    fig = table.plot()
+    assert len(fig.axes) == 4
+    for ax in fig.axes:
+        ylabel = ax.get_ylabel()
+        assert ylabel and "(" in ylabel and ax.get_xlabel(), ax.get_title(loc="left")
+    assert "ns" in fig.axes[3].get_ylabel()
+    for ax in fig.axes[:3]:       # timing=False: the time panel says it is not measured
+        colours = {ln.get_color() for ln in ax.get_lines()}
+        assert len(colours) == 2
