@@ -11,10 +11,11 @@ Those passages sit between markers, one block per subject::
     <!-- end: complexity -->
 
 and each block is rendered from the JSON files of a ``dsclab paper`` output
-folder by the function registered for it in :data:`BLOCKS`.  Nothing in a
-block is typed by hand: ``python -m dsclab.verify.cli.readme --from DIR``
-rewrites every block of README.md from ``DIR``, ``--check`` lists the blocks
-that differ.  Blocks that report wall times (:attr:`Block.timing`) name the
+folder (the Monte Carlo block: of a ``dsclab montecarlo --n 200 --spread 20%``
+folder) by the function registered for it in :data:`BLOCKS`.  Nothing in a
+block is typed by hand: ``python -m dsclab.verify.cli.readme --from DIR
+--montecarlo MCDIR`` rewrites every block of README.md, ``--check`` lists the
+blocks that differ.  Blocks that report wall times (:attr:`Block.timing`) name the
 machine and the date they were measured on (from ``DIR/paper.json``); the test
 suite compares every other block with one rendered from a fresh run.
 
@@ -62,10 +63,14 @@ class Block:
     timing : bool
         The block reports wall times (it names the machine and the date; the
         tests do not compare it with a fresh run).
+    source : str
+        The output folder it is rendered from: ``"paper"`` (``dsclab paper --out
+        DIR``) or ``"montecarlo"`` (``dsclab montecarlo --out DIR``, N = 200, 20 %).
     """
 
     render: Callable[[Path], str]
     timing: bool = False
+    source: str = "paper"
 
 
 def _load(out: Path, name: str) -> dict:
@@ -219,6 +224,41 @@ def _analysis(out: Path) -> str:
     return "\n".join(lines)
 
 
+def _comparison(out: Path) -> str:
+    data = _load(out, "comparison.json").get("noise")
+    if data is None:
+        return "The scenario does not track the paper's reference: nothing was compared."
+    lines = ["| panel | rms difference | reading uncertainty | ratio | flag |",
+             "|---|---|---|---|---|"]
+    for panel, p in data["panels"].items():
+        flag = ""
+        if p["flagged"]:
+            flag = "**> 3×**" + (f" {p['direction']}" if p.get("direction") else "")
+        lines.append(f"| {panel} | {_g(p['rms_diff'], 2)} | {_g(p['uncertainty'], 2)} | "
+                     f"{_g(p['ratio'], 2)} | {flag} |")
+    return "\n".join(lines) + "\n\n" + data["summary"]
+
+
+def _montecarlo(mc: Path) -> str:
+    d = _load(mc, "montecarlo.json")
+    stats, nominal = d["statistics"], d["nominal"]
+    drivers = ", ".join(f"{x['parameter']} ({_g(x['spearman'], 2)})" for x in d["drivers"])
+    text = (f"At N = {d['n']} and {_g(100 * d['spread'])} %, {_g(100 * d['fraction_in_band'])} % "
+            f"of runs stay within {_g(d['band'])} m after {_g(d['t0'])} s and "
+            f"{'none' if d['diverged'] == 0 else d['diverged']} diverge"
+            f"{'s' if d['diverged'] <= 1 else ''}. The rms position error is most "
+            f"rank-correlated with {drivers} (Spearman).")
+    late = stats.get("max_u_late")
+    if late is not None:
+        text += (f" The peak voltage after {_g(d['t0'])} s is {_g(nominal['max_u_late'])} V on "
+                 f"the nominal robot and {_g(late['p5'])}–{_g(late['p95'])} V (p5–p95) over "
+                 f"the runs")
+        const = d.get("constant", {}).get("max_u")
+        text += (f"; the whole-run max |u| is {_g(const['value'], 4)} V in every run (the "
+                 f"t = {_g(const['time'])} s spike)." if const else ".")
+    return text
+
+
 def _timings(out: Path) -> str:
     meta = _load(out, "paper.json")
     lines = ["| step | time (s) |", "|---|---|"]
@@ -232,10 +272,12 @@ BLOCKS: dict[str, Block] = {
     "tracking": Block(_tracking),
     "complexity": Block(_complexity),
     "complexity-timing": Block(_complexity_timing, timing=True),
+    "comparison": Block(_comparison),
     "analysis": Block(_analysis),
     "sensitivity": Block(_sensitivity),
     "adaptation": Block(_adaptation),
     "paper-timing": Block(_timings, timing=True),
+    "montecarlo": Block(_montecarlo, source="montecarlo"),
 }
 
 
@@ -273,33 +315,40 @@ def replace_blocks(text: str, bodies: dict[str, str]) -> str:
     return _BLOCK.sub(sub, text)
 
 
-def render(out: str | Path, *, names=None, timings: bool = True) -> dict[str, str]:
-    """Render the blocks ``names`` (default: all of :data:`BLOCKS`) from the folder ``out``.
+def render(paper: str | Path, *, montecarlo: str | Path | None = None, names=None,
+           timings: bool = True) -> dict[str, str]:
+    """Render the blocks ``names`` (default: all of :data:`BLOCKS`) from output folders.
 
-    ``timings=False`` leaves out the blocks that report wall times.
+    ``paper`` is a ``dsclab paper`` folder, ``montecarlo`` a ``dsclab montecarlo``
+    folder (blocks from it are left out when it is None); ``timings=False`` leaves
+    out the blocks that report wall times.
     """
-    out = Path(out)
+    sources = {"paper": Path(paper), "montecarlo": None if montecarlo is None else
+               Path(montecarlo)}
     names = list(BLOCKS) if names is None else list(names)
     unknown = [n for n in names if n not in BLOCKS]
     if unknown:
         raise ReadmeError(f"unknown README block(s) {', '.join(unknown)}; "
                           f"expected some of {', '.join(BLOCKS)}")
-    return {n: BLOCKS[n].render(out) for n in names if timings or not BLOCKS[n].timing}
+    return {n: BLOCKS[n].render(sources[BLOCKS[n].source]) for n in names
+            if (timings or not BLOCKS[n].timing) and sources[BLOCKS[n].source] is not None}
 
 
-def stale_blocks(text: str, out: str | Path, *, timings: bool = False) -> dict[str, tuple]:
-    """Blocks of ``text`` that differ from their rendering from ``out``: name → (README, fresh).
+def stale_blocks(text: str, paper: str | Path, *, montecarlo: str | Path | None = None,
+                 timings: bool = False) -> dict[str, tuple]:
+    """Blocks of ``text`` that differ from their rendering: name → (README, fresh).
 
     A block of :data:`BLOCKS` that the README lacks is stale too (README body None).
     """
     have = find_blocks(text)
-    fresh = render(out, timings=timings)
+    fresh = render(paper, montecarlo=montecarlo, timings=timings)
     return {n: (have.get(n), body) for n, body in fresh.items()
             if have.get(n) != body.rstrip()}
 
 
-def update_readme(path: str | Path, out: str | Path) -> list[str]:
-    """Rewrite every block of the README at ``path`` from ``out``; returns the changed names."""
+def update_readme(path: str | Path, paper: str | Path, *,
+                  montecarlo: str | Path | None = None) -> list[str]:
+    """Rewrite the blocks of the README at ``path`` from the folders; returns the changed names."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -308,6 +357,7 @@ def update_readme(path: str | Path, out: str | Path) -> list[str]:
     missing = [n for n in BLOCKS if n not in find_blocks(text)]
     if missing:
         raise ReadmeError(f"{path}: no marker for block(s) {', '.join(missing)}")
-    changed = list(stale_blocks(text, out, timings=True))
-    path.write_text(replace_blocks(text, render(out)), encoding="utf-8")
+    changed = list(stale_blocks(text, paper, montecarlo=montecarlo, timings=True))
+    path.write_text(replace_blocks(text, render(paper, montecarlo=montecarlo)),
+                    encoding="utf-8")
     return changed

@@ -10,6 +10,7 @@ from dsclab.design.scenario import Scenario
 from dsclab.verify import readme
 from dsclab.verify.cli.readme import main as readme_main
 from dsclab.verify.paper import run_paper
+from dsclab.verify.studies.montecarlo import montecarlo
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 
@@ -60,10 +61,20 @@ def paper_out(tmp_path_factory):
     return out, result
 
 
+@pytest.fixture(scope="module")
+def montecarlo_out(tmp_path_factory):
+    """A fresh ``dsclab montecarlo --n 200 --spread 20%`` of the paper scenario."""
+    out = tmp_path_factory.mktemp("montecarlo")
+    montecarlo(Scenario.load("paper"), n=200, spread=0.2, out=out)
+    return out
+
+
 @pytest.mark.slow
-def test_the_readme_quotes_a_fresh_paper_run(paper_out):
+def test_the_readme_quotes_a_fresh_paper_run(paper_out, montecarlo_out):
     out, _ = paper_out
-    stale = readme.stale_blocks(README.read_text(encoding="utf-8"), out)
+    stale = readme.stale_blocks(README.read_text(encoding="utf-8"), out,
+                                montecarlo=montecarlo_out)
+    assert "montecarlo" in readme.render(out, montecarlo=montecarlo_out, timings=False)
     assert not stale, "README blocks differ from a fresh dsclab paper run " \
         "(python -m dsclab.verify.cli.readme --from OUT rewrites them): " + \
         "; ".join(f"{n}: README {old!r} vs fresh {new!r}" for n, (old, new) in stale.items())

@@ -31,6 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "-->' and '<!-- end: NAME -->') from the output folder of dsclab paper.")
     p.add_argument("--from", dest="source", type=Path, required=True, metavar="DIR",
                    help="output folder of 'dsclab paper --out DIR'")
+    p.add_argument("--montecarlo", type=Path, default=None, metavar="DIR",
+                   help="output folder of 'dsclab montecarlo --n 200 --spread 20%% --out DIR' "
+                        "(without it the Monte Carlo block is left as it is)")
     p.add_argument("--readme", type=Path, default=Path("README.md"), metavar="FILE",
                    help="the README to rewrite (default: README.md)")
     p.add_argument("--check", action="store_true",
@@ -46,11 +49,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.check:
             text = args.readme.read_text(encoding="utf-8")
-            stale = stale_blocks(text, args.source, timings=args.timings)
+            stale = stale_blocks(text, args.source, montecarlo=args.montecarlo,
+                                 timings=args.timings)
             for name in stale:
                 print(f"{args.readme}: block {name!r} differs from {args.source}")
             return 1 if stale else 0
-        changed = update_readme(args.readme, args.source)
+        changed = update_readme(args.readme, args.source, montecarlo=args.montecarlo)
         print(f"{args.readme}: " + (f"rewrote {', '.join(changed)}" if changed
                                     else "every block already up to date"))
         return 0

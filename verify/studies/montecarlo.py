@@ -342,6 +342,7 @@ class MonteCarlo:
                 "statistics": {m: clean(s) for m, s in self.statistics().items()},
                 "constant": {m: {"value": c.value, "n": c.n, "time": c.time, "note": c.note()}
                              for m, c in self.constant().items()},
+                "drivers": [{"parameter": p, "spearman": rho} for p, rho in self.drivers()],
                 "worst": list(self.worst), "parameters": list(PhysicalParams.names()),
                 "runs": [{"factors": [float(f) for f in self.factors[i]],
                           "seed": int(self.seeds[i]), "metrics": clean(r)}
