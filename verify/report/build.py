@@ -78,6 +78,12 @@ class ReportResult:
         Check id → verdict, as shown in the report.
     scenario : str
         The scenario's name.
+    figures : tuple of str
+        The study figures of ``dsclab paper`` found in the output directory and
+        embedded (paths relative to it), in the order shown.
+    missing : tuple of str
+        The study figures not included (no version of them is drawn by the
+        report itself), as :meth:`StudyOutputs.missing` names them.
 
     Examples
     --------
@@ -85,6 +91,10 @@ class ReportResult:
     >>> print(r.report())
     dsclab report: scenario 'paper', 1 checks (1 holds), built in 1.5 s (execution 1.0 s)
       x/derivation.html
+    >>> print(ReportResult({}, 1.5, 1.0, {}, 'paper', missing=('tornado.png',)).report())
+    ... # doctest: +NORMALIZE_WHITESPACE
+    dsclab report: scenario 'paper', 0 checks (), built in 1.5 s (execution 1.0 s)
+      study figures not included: tornado.png (dsclab paper --out DIR writes them with the report)
     """
 
     files: dict[str, Path]
@@ -92,6 +102,8 @@ class ReportResult:
     execute_seconds: float
     verdicts: dict[str, str] = field(default_factory=dict)
     scenario: str = ""
+    figures: tuple[str, ...] = ()
+    missing: tuple[str, ...] = ()
 
     def report(self) -> str:
         """A few lines for the terminal: what was built, how long it took, where."""
@@ -101,7 +113,13 @@ class ReportResult:
         head = (f"dsclab report: scenario {self.scenario!r}, {len(self.verdicts)} checks ("
                 + ", ".join(f"{n} {v}" for v, n in counts.items())
                 + f"), built in {self.seconds:.1f} s (execution {self.execute_seconds:.1f} s)")
-        return "\n".join([head] + [f"  {p}" for p in self.files.values()])
+        lines = [head]
+        if self.figures:
+            lines.append(f"  {len(self.figures)} study figures of dsclab paper embedded")
+        if self.missing:
+            lines.append("  study figures not included: " + ", ".join(self.missing)
+                         + " (dsclab paper --out DIR writes them with the report)")
+        return "\n".join(lines + [f"  {p}" for p in self.files.values()])
 
 
 def report_source() -> str:
@@ -130,11 +148,13 @@ def parse_formats(text: str | Sequence[str]) -> tuple[str, ...]:
     return tuple(f for f in FORMATS if f in items)
 
 
-def notebook_for(scenario_arg: str):
+def notebook_for(scenario_arg: str, *, study_dir: str | None = None):
     """The report notebook (``nbformat`` node) with ``SCENARIO = repr(scenario_arg)`` injected.
 
     ``scenario_arg`` is a built-in scenario name or the path of a scenario file;
-    it is only ever written as a string literal.
+    ``study_dir`` (when given, ``STUDY_DIR = repr(study_dir)`` follows) the
+    directory whose ``dsclab paper`` outputs the report shows.  Both are only
+    ever written as string literals.
 
     Examples
     --------
@@ -151,8 +171,10 @@ def notebook_for(scenario_arg: str):
     if len(params) != 1:
         raise ReportError(f"{SOURCE.name}: expected one cell tagged 'parameters', found "
                           f"{len(params)}")
-    cell = nbformat.v4.new_code_cell(f"SCENARIO = {str(scenario_arg)!r}",
-                                     metadata={"tags": ["injected-parameters"]})
+    source = f"SCENARIO = {str(scenario_arg)!r}"
+    if study_dir is not None:
+        source += f"\nSTUDY_DIR = {str(study_dir)!r}"
+    cell = nbformat.v4.new_code_cell(source, metadata={"tags": ["injected-parameters"]})
     nb.cells.insert(params[0] + 1, cell)
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3 (ipykernel)",
                                  "language": "python"}
@@ -234,6 +256,24 @@ def _verdicts(nb) -> dict[str, str]:
     return out
 
 
+def _embedded_files(nb) -> tuple[str, ...]:
+    from .study_figures import FILE_KEY
+    return tuple(str(o["metadata"]["image/png"][FILE_KEY]) for cell in nb.cells
+                 for o in cell.get("outputs", [])
+                 if FILE_KEY in ((o.get("metadata") or {}).get("image/png") or {}))
+
+
+def _study_dir_arg(out: Path, tmp: Path) -> str:
+    """What the notebook reads as ``STUDY_DIR``: a link in the kernel's directory to ``out``
+    (so that no path of this machine is written into the report), or ``out`` itself."""
+    link = tmp / "outputs"
+    try:
+        link.symlink_to(out.resolve(), target_is_directory=True)
+    except (OSError, NotImplementedError):
+        return str(out.resolve())
+    return link.name
+
+
 def _scenario_arg(scenario: str | Path | Scenario, tmp: Path) -> tuple[str, str]:
     """(value of SCENARIO, scenario name), validated; a Scenario object is written to ``tmp``."""
     if isinstance(scenario, Scenario):
@@ -261,6 +301,9 @@ def build_report(scenario: str | Path | Scenario = "paper", out: str | Path = "o
         path of a scenario TOML file, or a :class:`Scenario`.
     out
         Output directory (created): ``derivation.ipynb``, ``derivation.html``.
+        The study figures ``dsclab paper`` wrote there for the same scenario
+        (:data:`~dsclab.verify.report.study_figures.STUDY_FIGURES`) are embedded
+        in their sections; the page names those it does not find.
     formats
         Which files to write (:data:`FORMATS`; a list or ``"ipynb,html"``).
     progress
@@ -299,7 +342,7 @@ def build_report(scenario: str | Path | Scenario = "paper", out: str | Path = "o
         arg, name = _scenario_arg(scenario, Path(tmp))
         prepare_output_dir(out, force=force, owned=[f"derivation.{f}" for f in formats],
                            what="a report")
-        nb = notebook_for(arg)
+        nb = notebook_for(arg, study_dir=_study_dir_arg(out, Path(tmp)))
         nb.metadata["dsclab"] = {"scenario": name, "dsclab": metadata.version("dsclab"),
                                  "python": platform.python_version()}
         files: dict[str, Path] = {}
@@ -325,7 +368,10 @@ def build_report(scenario: str | Path | Scenario = "paper", out: str | Path = "o
                               f"(<{remote[0][0]} {remote[0][1]}>)")
         files["html"] = out / "derivation.html"
         files["html"].write_text(page, encoding="utf-8")
-    return ReportResult(files, time.perf_counter() - t0, execute_seconds, _verdicts(nb), name)
+    from .study_figures import StudyOutputs
+    missing = tuple(StudyOutputs(out, scenario=name).missing())
+    return ReportResult(files, time.perf_counter() - t0, execute_seconds, _verdicts(nb), name,
+                        figures=_embedded_files(nb), missing=missing)
 
 
 # --------------------------------------------------------------------------------------

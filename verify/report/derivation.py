@@ -35,6 +35,7 @@
 
 # %% tags=["parameters"]
 SCENARIO = "paper"
+STUDY_DIR = None  # a directory holding the outputs of `dsclab paper`, whose figures are shown
 
 # %%
 import sympy as sp
@@ -47,14 +48,17 @@ from dsclab.verify.report.notebook import (
     Note,
     Picture,
     Text,
+    comparison_note,
     display,
     feature,
     show,
     tracking_table,
 )
+from dsclab.verify.report.study_figures import StudyOutputs
 
 scenario = Scenario.load(SCENARIO)
 checks = CheckLog()
+outputs = StudyOutputs(STUDY_DIR, scenario=scenario.name)
 display(Note(f"Scenario for Section IV: **{md_text(scenario.name)}** — {md_text(scenario.description)}"))
 
 # %% [markdown]
@@ -545,6 +549,8 @@ checks.run("remark4", "remark5", "remark6-emod", "remark6-projection")
 # $\tau_2 = \tau_3 = 0.01$.
 
 # %%
+if outputs.missing_note():
+    display(outputs.missing_note())
 display(Text("\n".join(f"  {k} = {v:g}" for k, v in scenario.physical.to_dict().items()),
              title=f"physical parameters of the scenario {scenario.name!r}"),
         Text("\n".join(f"  {k} = {v:g}" for k, v in scenario.gains.to_dict().items()),
@@ -592,12 +598,18 @@ if dsc_problem:
 have_backstepping = feature("dsclab.symbolic.backstepping")
 bs_trace, bs_problem = (run(dsc_scenario.with_controller(kind="backstepping"))
                         if have_backstepping else (None, None))
-display(Picture(fig2(trace, backstepping=bs_trace),
-                alt="Fig. 2: trajectory and tracking errors S11, S12, S13 (DSC solid, "
-                    "backstepping dash-dot, paper digitized as markers)"),
-        Picture(fig3(trace), alt="Fig. 3: control inputs u1, u2 and estimates â1 to â4 "
-                                 "(simulation lines, paper digitized as markers)"))
-display(Text(compare(trace).to_text(), title="simulation − paper, per panel (DSC run)"))
+# the main job's Fig. 2 and Fig. 3 when this directory holds them, else drawn here
+display(outputs.figure("fig2.png") or Picture(
+            fig2(trace, backstepping=bs_trace),
+            alt="Fig. 2: trajectory and tracking errors S11, S12, S13 (DSC solid, "
+                "backstepping dash-dot, paper digitized as markers)"),
+        outputs.figure("fig3.png") or Picture(
+            fig3(trace), alt="Fig. 3: control inputs u1, u2 and estimates â1 to â4 "
+                             "(simulation lines, paper digitized as markers)"))
+dsc_comparison = compare(trace)
+display(Text(dsc_comparison.to_text(), title="simulation − paper, per panel (DSC run)"))
+if comparison_note(dsc_comparison, what="the DSC run"):
+    display(comparison_note(dsc_comparison, what="the DSC run"))
 
 # %% [markdown]
 # ### DSC vs backstepping
@@ -616,8 +628,11 @@ else:
         display(Note(f"The backstepping run stopped: {bs_problem}"))
     # the paper's comparison is after the transient: the errors from t = 20 s on
     display(tracking_table([("DSC", trace), ("backstepping", bs_trace)], duration=duration))
-    display(Text(compare(bs_trace, controller="backstepping").to_text(),
+    bs_comparison = compare(bs_trace, controller="backstepping")
+    display(Text(bs_comparison.to_text(),
                  title="backstepping simulation − paper's backstepping curve"))
+    if comparison_note(bs_comparison, what="the backstepping run"):
+        display(comparison_note(bs_comparison, what="the backstepping run"))
 
 # %% [markdown]
 # ### Remark 3 measured: the complexity table
@@ -627,7 +642,9 @@ else:
 # CasADi instructions, lines of generated C and the time per call of that C.
 
 # %%
-if feature("dsclab.verify.studies.complexity") and have_backstepping:
+if outputs.has("complexity.png") and outputs.text("complexity.txt") is not None:
+    display(outputs.table("complexity.txt"), outputs.figure("complexity.png"))
+elif feature("dsclab.verify.studies.complexity") and have_backstepping:
     from dsclab.verify.studies.complexity import complexity
 
     table = complexity(timing=True, calls=20_000)
@@ -645,7 +662,9 @@ else:
 # three adaptation schemes of Remark 6 keep the estimates bounded differently.
 
 # %%
-if feature("dsclab.verify.studies.adaptation"):
+if outputs.has("adaptation.png") and outputs.text("adaptation.txt") is not None:
+    display(outputs.table("adaptation.txt"), outputs.figure("adaptation.png"))
+elif feature("dsclab.verify.studies.adaptation"):
     from dsclab.verify.studies.adaptation import adaptation_study
 
     # its own 600 s of the repeated reference, whatever the scenario's horizon; with the
@@ -659,7 +678,27 @@ else:
                  "so it is left out."))
 
 # %% [markdown]
-# ### Sensitivity
+# ### Remark 5 by simulation
+#
+# Remark 5 says how the gains move the error bound $\varepsilon/\zeta$. `dsclab paper` checks
+# it by simulation: each gain swept alone, the tracking error at each value, a verdict per
+# part of the remark. When the report is built by `dsclab paper`, its table and figure
+# follow (otherwise the note at the start of Section IV names what is not included).
+
+# %%
+display(*[x for x in (outputs.table("remark5.txt"), *outputs.figures("remark5")) if x])
+
+# %% [markdown]
+# ### The linearization
+#
+# `dsclab analyze` linearizes the closed loop and reports its poles and how fast the DSC
+# filters (16), (23) are against the loop they sit in (from `dsclab paper`, as above).
+
+# %%
+display(*[x for x in (outputs.table("analysis.txt"), *outputs.figures("analysis")) if x])
+
+# %% [markdown]
+# ### Sensitivity: the gain sweep and the local sensitivities
 
 # %%
 import importlib
@@ -667,11 +706,23 @@ import importlib
 # the contract for a future dsclab.verify.studies.sensitivity: report_summary(scenario) -> str
 sensitivity = (importlib.import_module("dsclab.verify.studies.sensitivity")
                if feature("dsclab.verify.studies.sensitivity") else None)
-if hasattr(sensitivity, "report_summary"):
+if outputs.text("sensitivity_local.txt") is not None:
+    display(outputs.table("sensitivity_local.txt"))
+elif hasattr(sensitivity, "report_summary"):
     display(Text(sensitivity.report_summary(scenario)))
 else:
     display(Note("Sensitivity studies (how the results change with the parameters and "
                  "gains) are not part of dsclab yet, so their summary is left out."))
+
+display(*outputs.figures("sweep"), *outputs.figures("sensitivity"))
+
+# %% [markdown]
+# ### Other figures of this run
+#
+# Any other figure `dsclab paper` wrote into this directory.
+
+# %%
+display(*outputs.leftover())
 
 # %% [markdown]
 # ## All checks

@@ -11,8 +11,8 @@ into a single HTML page that needs nothing else to display or print:
   does not convert raises :class:`ReportRenderError` (no raw LaTeX ever reaches
   the page).
 - Code cells are shown as highlighted source; their outputs as: check results
-  (:data:`~dsclab.verify.report.notebook.CHECK_MIME`) as colour-coded cards rebuilt from
-  the JSON record, the check-table marker as the table of those records,
+  (:data:`~dsclab.verify.report.cards.CHECK_MIME`) as colour-coded cards rebuilt from
+  the JSON record (conditions and corrected forms as MathML), the check-table marker as the table of those records,
   Markdown, math, PNG/SVG images as ``data:`` URIs, HTML as is, text as ``<pre>``.
 - A navigation column holds the table of contents (headings and, under each,
   links to its equation numbers) and an index of all equation numbers; the top
@@ -41,7 +41,7 @@ from html.parser import HTMLParser
 from typing import Any, Mapping, Sequence
 
 from ...design.usertext import html_text
-from .notebook import (
+from .cards import (
     CHECK_MIME,
     TABLE_MIME,
     VERDICT_ORDER,
@@ -270,11 +270,12 @@ def _output_html(out: Mapping[str, Any], state: _State) -> str:
     if CHECK_MIME in data:
         record = dict(data[CHECK_MIME])
         state.records[str(record.get("id"))] = record
-        return check_card_html(record)
+        return check_card_html(record, math=latex_to_mathml)
     if TABLE_MIME in data:
         ids = list(data[TABLE_MIME].get("ids", []))
         return ('<div id="all-checks-table">' + check_table_html(
-            [state.records[i] for i in ids if i in state.records]) + "</div>")
+            [state.records[i] for i in ids if i in state.records], math=latex_to_mathml)
+            + "</div>")
     if "text/markdown" in data:
         return ('<div class="output note">'
                 + markdown_to_html(_text(data["text/markdown"]), state=state, headings=False,
@@ -378,7 +379,9 @@ code { font-family: "DejaVu Sans Mono", Consolas, monospace; font-size: .88em; }
 .check dl { margin: .3rem 0 .1rem; display: grid; grid-template-columns: 8.5rem minmax(0, 1fr);
   gap: .1rem .6rem; }
 .check dt { color: var(--muted); font-family: "DejaVu Sans", Arial, sans-serif; font-size: .85em; }
-.check dd { margin: 0; overflow-wrap: anywhere; }
+.check dd { margin: 0; overflow-wrap: anywhere; min-width: 0; }
+.check dd div.formula { overflow-x: auto; overflow-y: hidden; max-height: 24rem; padding: .1rem 0; }
+.check dd .prose { display: block; }
 table { border-collapse: collapse; margin: .6rem 0; font-size: .84rem; }
 th, td { border: 1px solid var(--line); padding: .2rem .45rem; vertical-align: top; text-align: left; }
 th { background: #f0f3f6; font-family: "DejaVu Sans", Arial, sans-serif; }
@@ -452,8 +455,9 @@ def _summary(records: Sequence[Mapping[str, Any]]) -> str:
                 f'{len(differ)} check(s) differ from their records in symbolic/expected.toml: '
                 + ", ".join(f'<a href="#check-{html.escape(str(r["id"]))}">'
                             f'{html.escape(str(r["id"]))}</a>' for r in differ) + "</p>")
-    table = (check_table_html(findings, caption="What the checks find (every verdict other "
-                                                "than “holds”)") if findings else
+    table = (check_table_html(findings, math=latex_to_mathml,
+                              caption="What the checks find (every verdict other than "
+                                      "“holds”)") if findings else
              "<p>Every check holds.</p>")
     return (f'<div class="summary"><div class="chips"><strong>{len(records)} checks:</strong> '
             f'{chips}</div>{warn}{table}</div>')

@@ -30,7 +30,6 @@ Examples
 from __future__ import annotations
 
 import base64
-import html
 import importlib.util
 import io
 import math
@@ -41,30 +40,28 @@ from typing import Any, Mapping, Sequence
 
 import sympy as sp
 
+from .cards import (
+    CHECK_MIME,
+    TABLE_MIME,
+    VERDICT_ORDER,
+    VERDICT_STYLE,
+    CheckCard,
+    CheckTable,
+    check_card_html,
+    check_table_html,
+    record_differences,
+    verdict_badge,
+)
+
+#: Re-exported from :mod:`dsclab.verify.report.cards`, where the check cards live.
 __all__ = [
     "CHECK_MIME", "TABLE_MIME", "VERDICT_STYLE", "VERDICT_ORDER", "latex", "latex_name",
     "Equation", "Note", "Text", "Picture", "CheckCard", "CheckTable", "CheckLog", "display",
     "show", "feature", "check_card_html", "check_table_html", "verdict_badge", "check_record",
     "record_differences",
-    "tracking_table", "needs_duration",
+    "tracking_table", "needs_duration", "comparison_note",
 ]
 
-#: MIME type of one check's result (the dict of :meth:`CheckResult.to_dict`) in a cell output.
-CHECK_MIME = "application/vnd.dsclab.check+json"
-#: MIME type of the check table's marker (``{"ids": [...]}``) in a cell output.
-TABLE_MIME = "application/vnd.dsclab.check-table+json"
-
-#: Verdict → (text colour, background, one-line meaning), the colour code of every report.
-VERDICT_STYLE: dict[str, tuple[str, str, str]] = {
-    "holds": ("#116329", "#dafbe1", "proved symbolically"),
-    "holds if": ("#7d4e00", "#fff1b8", "true only under the condition shown"),
-    "numeric only": ("#0550ae", "#ddf4ff", "no proof; supported by seeded trials"),
-    "misprint": ("#6e40c9", "#f3e8ff", "the printed statement differs from the derivation"),
-    "refuted": ("#a40e26", "#ffe4e6", "false; a counterexample is given"),
-    "error": ("#ffffff", "#82071e", "the check itself failed"),
-}
-#: Verdicts in the order the report lists them.
-VERDICT_ORDER = tuple(VERDICT_STYLE)
 
 
 # --------------------------------------------------------------------------------------
@@ -294,184 +291,27 @@ def _clean(value: Any) -> Any:
 def check_record(result: Any) -> dict:
     """The JSON-ready record of a check result (a ``CheckResult`` or its ``to_dict()``).
 
+    A ``CheckResult`` with a ``condition_expr`` or ``corrected_expr`` adds its LaTeX
+    (:func:`latex`, the paper's names) as ``condition_latex``, ``corrected_latex``,
+    which the cards show as math (:mod:`dsclab.verify.report.cards`).
+
     Examples
     --------
     >>> check_record({'id': 'x', 'verdict': 'holds', 'counterexample': {'a': float('nan')}})
     {'id': 'x', 'verdict': 'holds', 'counterexample': {'a': 'nan'}}
+    >>> from dsclab.symbolic.checking import CheckResult, Verdict
+    >>> r = CheckResult('x', 'c', 'm', Verdict.HOLDS_IF, None, 'e', condition='x2f1 > 0 always',
+    ...                 condition_expr=sp.Symbol('x2f1') > 0)
+    >>> check_record(r)['condition_latex']
+    'x_{2f1} > 0'
     """
     data = result.to_dict() if hasattr(result, "to_dict") else dict(result)
+    for key in ("condition", "corrected"):
+        expr = getattr(result, f"{key}_expr", None)
+        if expr is not None:
+            data[f"{key}_latex"] = latex(expr)
     return _clean(data)
 
-
-def verdict_badge(verdict: str) -> str:
-    """An inline-styled HTML badge for ``verdict`` (colour code of :data:`VERDICT_STYLE`).
-
-    Examples
-    --------
-    >>> 'holds if' in verdict_badge('holds if')
-    True
-    """
-    fg, bg, meaning = VERDICT_STYLE.get(verdict, VERDICT_STYLE["error"])
-    return (f'<span class="verdict" style="color:{fg};background:{bg};border:1px solid {fg};'
-            f'border-radius:3px;padding:0 .35em;white-space:nowrap;font-weight:600" '
-            f'title="{html.escape(meaning)}">{html.escape(verdict)}</span>')
-
-
-def _counterexample_text(cex: Mapping[str, Any] | None) -> str:
-    if not cex:
-        return ""
-    return ", ".join(f"{k} = {v:.6g}" if isinstance(v, (int, float)) else f"{k} = {v}"
-                     for k, v in cex.items())
-
-
-def record_differences(record: Mapping[str, Any]) -> list[str]:
-    """What differs from ``symbolic/expected.toml`` in a check record, one line each.
-
-    Reads the record's ``differences`` (field, expected, got, note), and compares
-    ``verdict`` with ``expected`` (a record edited after the run keeps its old list).
-
-    Examples
-    --------
-    >>> record_differences({'verdict': 'holds', 'differences': [{'field': 'condition',
-    ...     'expected': 'x > 0', 'got': 'x >= 0', 'note': ''}]})
-    ['condition: expected x > 0, got x >= 0']
-    >>> record_differences({'verdict': 'refuted', 'expected': 'holds'})
-    ['verdict: expected holds, got refuted']
-    """
-    diffs = list(record.get("differences") or [])
-    expected = record.get("expected")
-    if (expected is not None and expected != record.get("verdict")
-            and not any(d.get("field") == "verdict" for d in diffs)):
-        diffs.insert(0, {"field": "verdict", "expected": expected, "got": record.get("verdict")})
-    return [f"{d.get('field')}: expected {d.get('expected')}, got {d.get('got')}"
-            + (f" ({d['note']})" if d.get("note") else "") for d in diffs]
-
-
-def check_card_html(record: Mapping[str, Any]) -> str:
-    """The HTML card of one check: verdict, id, claim, then method, condition, corrected
-    form, counterexample and evidence; ``id="check-<id>"``, ``data-verdict`` set.
-
-    Examples
-    --------
-    >>> card = check_card_html({'id': 'eq6', 'verdict': 'refuted', 'expected': 'holds',
-    ...                         'claim': '(6)', 'method': 'm', 'evidence': 'e',
-    ...                         'counterexample': {'r': 1.5}, 'seconds': 0.1})
-    >>> 'id="check-eq6"' in card, 'data-verdict="refuted"' in card, 'r = 1.5' in card
-    (True, True, True)
-    >>> 'verdict: expected holds, got refuted' in card
-    True
-    """
-    verdict = str(record.get("verdict", "error"))
-    fg, bg, _ = VERDICT_STYLE.get(verdict, VERDICT_STYLE["error"])
-    cid = str(record.get("id", "?"))
-    differs = "".join(f' <span class="differs">differs from symbolic/expected.toml: '
-                      f'{html.escape(d)}</span>' for d in record_differences(record))
-    secs = record.get("seconds")
-    secs = f'<span class="secs">{float(secs):.2f} s</span>' if isinstance(secs, (int, float)) else ""
-    rows = []
-    for label, key in (("method", "method"), ("condition", "condition"),
-                       ("corrected", "corrected"), ("counterexample", "counterexample"),
-                       ("evidence", "evidence")):
-        value = record.get(key)
-        text = _counterexample_text(value) if key == "counterexample" else value
-        if text:
-            rows.append(f"<dt>{label}</dt><dd>{html.escape(str(text))}</dd>")
-    return (f'<div class="check" id="check-{html.escape(cid)}" data-check="{html.escape(cid)}" '
-            f'data-verdict="{html.escape(verdict)}" style="border-left:4px solid {fg};'
-            f'background:{bg}22;padding:.3em .7em;margin:.5em 0">'
-            f'<div class="check-head">{verdict_badge(verdict)} <code class="check-id">'
-            f'{html.escape(cid)}</code> <span class="claim">'
-            f'{html.escape(str(record.get("claim", "")))}</span> {secs}{differs}</div>'
-            f'<dl class="check-body">{"".join(rows)}</dl></div>')
-
-
-def _one_line(record: Mapping[str, Any]) -> str:
-    text = record.get("condition") or record.get("corrected") or ""
-    if not text and record.get("verdict") == "refuted":
-        text = record.get("evidence") or ""
-    text = str(text)
-    return text if len(text) <= 220 else text[:217].rstrip() + "…"
-
-
-def check_table_html(records: Sequence[Mapping[str, Any]], *, link: bool = True,
-                     caption: str | None = None) -> str:
-    """A table of check records: id (a link to its card), verdict, claim, finding.
-
-    Examples
-    --------
-    >>> t = check_table_html([{'id': 'eq6', 'verdict': 'holds', 'claim': 'c'}])
-    >>> 'href="#check-eq6"' in t, 'class="v-holds"' in t
-    (True, True)
-    """
-    rows = []
-    for r in records:
-        cid = html.escape(str(r.get("id", "?")))
-        verdict = str(r.get("verdict", "error"))
-        fg, bg, _ = VERDICT_STYLE.get(verdict, VERDICT_STYLE["error"])
-        name = f'<a href="#check-{cid}">{cid}</a>' if link else cid
-        rows.append(f'<tr class="v-{verdict.replace(" ", "-")}" data-verdict="{html.escape(verdict)}"'
-                    f' style="background:{bg}"><td><code>{name}</code></td>'
-                    f'<td>{verdict_badge(verdict)}</td>'
-                    f'<td>{html.escape(str(r.get("claim", "")))}</td>'
-                    f'<td>{html.escape(_one_line(r))}</td></tr>')
-    cap = f"<caption>{html.escape(caption)}</caption>" if caption else ""
-    return ('<table class="checks">' + cap + '<thead><tr><th>check</th><th>verdict</th>'
-            '<th>claim</th><th>condition / correction / counterexample</th></tr></thead><tbody>'
-            + "".join(rows) + "</tbody></table>")
-
-
-@dataclass(frozen=True)
-class CheckCard:
-    """One check's result as a displayable card (JSON record + HTML + text).
-
-    Examples
-    --------
-    >>> data, _ = CheckCard({'id': 'eq6', 'verdict': 'holds', 'claim': 'c',
-    ...                      'method': 'm', 'evidence': 'e'})._repr_mimebundle_()
-    >>> data[CHECK_MIME]['verdict'], data['text/plain'].splitlines()[0]
-    ('holds', 'eq6: holds — c')
-    """
-
-    record: Mapping[str, Any]
-
-    def _repr_mimebundle_(self, include=None, exclude=None):
-        r = self.record
-        lines = [f"{r.get('id')}: {r.get('verdict')} — {r.get('claim', '')}"]
-        lines += [f"  ! differs from symbolic/expected.toml: {d}" for d in record_differences(r)]
-        for key in ("condition", "corrected", "counterexample", "evidence"):
-            value = r.get(key)
-            text = _counterexample_text(value) if key == "counterexample" else value
-            if text:
-                lines.append(f"  {key}: {text}")
-        return ({CHECK_MIME: dict(r), "text/html": check_card_html(r),
-                 "text/plain": "\n".join(lines)}, {})
-
-
-@dataclass(frozen=True)
-class CheckTable:
-    """The table of the given check records (and a marker the HTML renderer fills in).
-
-    Examples
-    --------
-    >>> data, _ = CheckTable([{'id': 'a', 'verdict': 'holds'},
-    ...                       {'id': 'b', 'verdict': 'refuted'}])._repr_mimebundle_()
-    >>> data[TABLE_MIME], data['text/plain'].splitlines()[0]
-    ({'ids': ['a', 'b']}, '2 checks: 1 holds, 1 refuted')
-    """
-
-    records: Sequence[Mapping[str, Any]]
-
-    def _repr_mimebundle_(self, include=None, exclude=None):
-        counts = {v: 0 for v in VERDICT_ORDER}
-        for r in self.records:
-            counts[str(r.get("verdict"))] = counts.get(str(r.get("verdict")), 0) + 1
-        head = f"{len(self.records)} checks: " + ", ".join(
-            f"{n} {v}" for v, n in counts.items() if n)
-        lines = [head] + [f"  {r.get('id'):<16} {r.get('verdict'):<13} {_one_line(r)}"
-                          for r in self.records]
-        return ({TABLE_MIME: {"ids": [str(r.get("id")) for r in self.records]},
-                 "text/html": check_table_html(self.records), "text/plain": "\n".join(lines)},
-                {})
 
 
 class CheckLog:
@@ -589,3 +429,25 @@ def tracking_table(runs: Sequence[tuple[str, Any]], *, duration: float,
         rows.append(f"  {label:<13} {sm['S11']['rms']:10.4f} {sm['S12']['rms']:10.4f} "
                     f"{sm['Sbar13']['rms']:12.4f} {sm['max_abs_u']:10.2f}")
     return Text("\n".join(rows), title=f"tracking errors after t = {t_settle:g} s")
+
+
+def comparison_note(comparison: Any, *, what: str = "the simulation") -> Note | None:
+    """A :class:`Note` naming the panels of a paper comparison that are flagged, or ``None``.
+
+    ``comparison`` is a :class:`~dsclab.verify.report.paper_data.Comparison`; a
+    panel is flagged when its rms difference to the paper exceeds
+    :data:`~dsclab.verify.report.paper_data.FLAG_RATIO` times its reading
+    uncertainty (:meth:`Comparison.flagged`, :meth:`Comparison.summary_line`).
+
+    Examples
+    --------
+    >>> from dsclab.verify.report.paper_data import Comparison, PanelDiff
+    >>> c = Comparison(rows=[PanelDiff('a4_hat', 3, 0.5, 1.0, 0.2, 4.5, 't', 5.0, 0.1)])
+    >>> print(comparison_note(c, what='the DSC run').markdown)  # doctest: +ELLIPSIS
+    **Flagged, the DSC run:** 1 of 1 panel differs ... a4\\_hat 5x\\.
+    >>> comparison_note(Comparison(rows=[PanelDiff('u1', 3, 0.1, 1.0, 0.2, 4.5, 't', 5.0, 0.1)]))
+    """
+    if not comparison.flagged():
+        return None
+    from ...design.usertext import md_text
+    return Note(f"**Flagged, {md_text(what)}:** {md_text(comparison.summary_line())}")

@@ -70,7 +70,7 @@ def test_the_scenario_is_injected_after_the_parameters_cell(built):
     tags = [c.metadata.get("tags", []) for c in nb.cells]
     i = tags.index(["parameters"])
     assert tags[i + 1] == ["injected-parameters"]
-    assert nb.cells[i + 1].source == "SCENARIO = 'paper'"
+    assert nb.cells[i + 1].source == "SCENARIO = 'paper'\nSTUDY_DIR = 'outputs'"
     assert nb.metadata["dsclab"]["scenario"] == "paper"
 
 
@@ -101,6 +101,40 @@ def test_section_iv_parts_appear_and_missing_features_get_one_sentence(built):
         assert "normalized sensitivities d ln J / d ln p" in page and sens == []
     else:
         assert len(sens) == 1 and sens[0].count(". ") == 0 and sens[0].endswith(".")
+
+
+def test_a_report_without_main_job_outputs_names_the_missing_figures_in_one_line(built):
+    result, nb, page = built
+    notes = [o.data["text/markdown"] for c in nb.cells if c.cell_type == "code"
+             for o in c.outputs if "text/markdown" in o.get("data", {})
+             and o.data["text/markdown"].startswith("Study figures not included")]
+    assert len(notes) == 1 and "\n" not in notes[0] and "`dsclab paper --out DIR`" in notes[0]
+    assert result.figures == () and "remark5.png" in result.missing
+    assert "study figures not included: remark5.png" in result.report()
+    assert page.count("Study figures not included") == 1
+
+
+def test_the_page_shows_conditions_as_mathml(built):
+    _, _, page = built
+    for cid in ("eq14-h2", "eq35", "eq18"):
+        card = re.search(rf'<div class="check" id="check-{cid}".*?</dl></div>', page,
+                         re.S).group(0)
+        cond = re.search(r"<dt>condition</dt><dd>(.*?)</dd>", card, re.S).group(1)
+        assert "<math" in cond and "**" not in card, cid
+
+
+def test_the_page_flags_panels_far_from_the_paper(built):
+    from dsclab.verify import simulate
+    from dsclab.verify.report.paper_data import compare
+    _, _, page = built
+    cmp = compare(simulate(Scenario.load("paper").with_controller(kind="dsc")))
+    notes = re.findall(r"<strong>Flagged, the DSC run:</strong>(.*?)</p>", page, re.S)
+    if cmp.flagged():
+        assert len(notes) == 1
+        assert all(f" {r.panel} " in notes[0] for r in cmp.flagged())
+        assert all(f" {r.panel} " not in notes[0] for r in cmp.rows if not r.flagged)
+    else:
+        assert notes == []
 
 
 def test_the_kernel_is_this_interpreter():
@@ -173,7 +207,8 @@ main.querySelectorAll('pre').forEach(p => p.remove());
 const imgs = [...document.images];
 return {maths: maths.length, empty: empty,
         display: getComputedStyle(maths[0]).display,
-        mfracHeight: document.querySelector('mfrac').getBoundingClientRect().height,
+        mfracHeight: document.querySelector('math[display="block"] mfrac')
+                             .getBoundingClientRect().height,
         lineHeight: parseFloat(getComputedStyle(document.querySelector('main p')).lineHeight),
         text: main.textContent,
         images: imgs.length,
@@ -253,6 +288,36 @@ def test_the_page_prints(built, browser):
 # --------------------------------------------------------------------------------------
 # options, errors, command line, main job
 # --------------------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_the_main_job_figures_are_embedded_once_each_in_their_section(tmp_path):
+    """A directory holding (fake, tiny) outputs of ``dsclab paper``: each figure once."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "study_figures_helpers", Path(__file__).with_name("test_html_study_figures.py"))
+    helpers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(helpers)
+    NAMES, write_outputs = helpers.NAMES, helpers.write_outputs
+    data = write_outputs(tmp_path, NAMES + ["extra.png"])
+    (tmp_path / "remark5.txt").write_text("# Remark 5 checked by simulation: marker-r5\n")
+    (tmp_path / "analysis.txt").write_text("Linearization marker-an\n")
+    result = build_report("paper", tmp_path)
+    page = result.files["html"].read_text(encoding="utf-8")
+    for name, b64 in data.items():
+        assert page.count(b64) == 1, name
+    assert set(result.figures) == set(data) and result.missing == ()
+    assert "Study figures not included" not in page and external_refs(page) == []
+    # in their sections: Fig. 2 before Remark 3's table, Remark 5's figure after its heading
+    at = {n: page.index(b64) for n, b64 in data.items()}
+    heading = {h: page.index(f'id="sec-{h}') for h in
+               ("remark-3-measured", "remark-5-by-simulation", "the-linearization",
+                "sensitivity-the-gain-sweep", "other-figures-of-this-run")}
+    assert at["fig2.png"] < at["fig3.png"] < heading["remark-3-measured"] < at["complexity.png"]
+    assert heading["remark-5-by-simulation"] < page.index("marker-r5") < at["remark5.png"]
+    assert heading["the-linearization"] < page.index("marker-an") < at["filters.png"]
+    assert heading["sensitivity-the-gain-sweep"] < at["sweep/plots/oat_overview.png"]
+    assert at["tornado.png"] < heading["other-figures-of-this-run"] < at["extra.png"]
+
 
 def test_a_bad_scenario_fails_before_anything_runs(tmp_path):
     with pytest.raises(ScenarioError):

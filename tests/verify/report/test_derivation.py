@@ -12,6 +12,7 @@ import nbformat
 import pytest
 from dsclab.design.scenario import Scenario
 from dsclab.verify.report.build import SOURCE, build_report
+from dsclab.verify.report.study_figures import StudyOutputs
 
 REPO = Path(__file__).resolve().parents[3]
 MY_ROBOT = REPO / "examples" / "my_robot.toml"
@@ -30,6 +31,7 @@ def _section_iv(scenario: Scenario, capsys) -> str:
     ns: dict = {}
     exec(setup.split("scenario = Scenario.load(SCENARIO)")[0], ns)   # the imports
     ns["scenario"] = scenario
+    ns["outputs"] = StudyOutputs(None, scenario=scenario.name)   # no dsclab paper outputs
     capsys.readouterr()
     for cell in code[first:last + 1]:
         exec(cell, ns)

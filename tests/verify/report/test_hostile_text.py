@@ -149,8 +149,9 @@ def test_figures_draw_the_scenario_name_literally(make):
     name = "$\\frac{a}{$ \\x $x^$ a\\$b\tc \\"   # one figure takes seconds to draw
     fig = make(_trace(name), other=_trace(name), other_label=name)
     fig.savefig(io.BytesIO(), format="png", dpi=40)
-    assert _drawn(fig._suptitle).endswith(f"scenario {one_line(name)} (rk4, dt = 0.25 s, "
-                                          "noise-free)".replace("\t", "<U+0009>"))
+    # the first line names the run; a second may say that no paper curves are drawn
+    assert _drawn(fig._suptitle).split("\n")[0].endswith(
+        f"scenario {one_line(name)} (rk4, dt = 0.25 s, noise-free)".replace("\t", "<U+0009>"))
     labels = [t for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
     assert any(_drawn(t).startswith(one_line(name)) for t in labels)
 
