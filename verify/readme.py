@@ -173,7 +173,7 @@ def _sensitivity(out: Path) -> str:
     tracking = [norm[metrics.index(m)] for m in ("rms_S11", "rms_S12", "rms_Sbar13")]
     small = [p for j, p in enumerate(params)
              if max(abs(r[j]) for r in tracking) < 0.01]
-    return (f"On the paper run, rms S11 is most sensitive to "
+    return ("On the paper run, rms S11 is most sensitive to "
             + ", ".join(f"{_label(params[j])} ({_g(row[j])})" for j in top)
             + ". " + (", ".join(map(_label, small)) if small else "No gain")
             + " hardly matter (|∂ln J/∂ln p| < 0.01 on rms S11, S12 and S̄13).")
@@ -215,7 +215,7 @@ def _analysis(out: Path) -> str:
             f"{_g(r['bandwidth']['turn'])} rad/s;")
     if sg is not None:
         lines.append(
-            f"- **σ-modification equilibrium** (`--point sigma-equilibrium`), â = "
+            "- **σ-modification equilibrium** (`--point sigma-equilibrium`), â = "
             + ", ".join(_g(a, 4) for a in sg["ahat"]) + f", v_r = {_g(sg['v_r'])} m/s, "
             f"estimates as states: {_pole_list(sg)}; bandwidth v_r → speed "
             f"{_g(sg['bandwidth']['speed'])} rad/s.")
