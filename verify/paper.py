@@ -21,7 +21,8 @@ Output directory layout::
     DIR/analysis.txt, .json, filters.png  poles at the point the run reaches and at the σ-equilibrium
     DIR/sweep/results.csv, meta.json, plots/   one-at-a-time sweep of every gain (×1/2 … ×2)
     DIR/sensitivity_local.txt, .json, tornado.png  d ln J / d ln p of every metric (reverse AD)
-    DIR/remark5.txt, .json, .png        Remark 5: each piece swept alone, verdict per piece
+    DIR/remark5.txt, .json, .png        Remark 5: each piece swept alone, refined to 5 % and
+                                        replicated over 3 seeds; verdicts checked against the data
     DIR/derivation.ipynb, .html         the derivation walked through, derived and checked
     DIR/summary.txt                     what was run and what came out, with a per-step timing table
     DIR/paper.json                      the same timings, the machine and the date they were measured on
@@ -209,15 +210,17 @@ def _step_sensitivity(ctx: PaperContext) -> None:
     ctx.lines += local.report().splitlines()
 
 
-def paper_remark5_step(ctx: PaperContext) -> None:
+def paper_remark5_step(ctx: PaperContext, *, seeds: int = 3, refine: bool = True) -> None:
     """The ``dsclab paper`` step: run the study into ``ctx.out`` (a ``PaperContext``).
 
     Adds ``remark5.txt``, ``remark5.json``, ``remark5.png`` to ``ctx.files`` and
-    the report to ``ctx.lines``.
+    the report to ``ctx.lines``.  ``seeds`` and ``refine`` go to
+    :func:`~dsclab.verify.studies.remark5.remark5_study` (the main job replicates
+    over 3 disturbance seeds and refines every located value to 5 %).
     """
     from .studies.remark5 import remark5_study
     study = remark5_study(ctx.scenario, out=ctx.out, progress=ctx.progress,
-                          options=_metric_options(ctx))
+                          options=_metric_options(ctx), seeds=seeds, refine=refine)
     ctx.files.update(study.files)
     ctx.lines.append("")
     ctx.lines += [ln for ln in study.report().splitlines() if not ln.startswith("  wrote ")]

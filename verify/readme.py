@@ -224,6 +224,35 @@ def _analysis(out: Path) -> str:
     return "\n".join(lines)
 
 
+def _remark5(out: Path) -> str:
+    d = _load(out, "remark5.json")
+    c, runs = d["counts"], d["runs"]
+    head = (", ".join(f"{n} {k}" for k, n in c.items()) + f" ({sum(runs.values())} runs: "
+            + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in runs.items())
+            + f"; errors are means ± sd over {len(d['seeds'])} disturbance seeds; a run fails "
+              f"when it diverges or max |u| > {_g(d['u_limit'])} V). Verdicts contradicted by "
+              f"their own data: {len(d['contradictions'])}.")
+    lines = ["| gain | Remark 5 | verdict | up to (bracket) | smallest error (at) | error at "
+             "the paper's value |", "|---|---|---|---|---|---|"]
+    for p in d["pieces"]:
+        arrow = "↑" if p["direction"] == "increase" else "↓"
+        lim = p.get("limit_at")
+        upto = "—"
+        if p["verdict"] in ("holds up to", "no effect") and p.get("failure") and lim:
+            lo, hi = lim["bracket"]
+            upto = f"{_g(lim['value'])} ({_g(lo)}–{_g(hi)}), then {p['failure']}"
+        best = p.get("best")
+        smallest = "—" if not best else (f"{_g(best['error'])} ± {_g(best['sd'], 1)} m "
+                                         f"({_g(best['value'])})")
+        at_nominal = [q for q in p["points"] if math.isclose(q["value"], p["nominal"],
+                                                              rel_tol=1e-12)]
+        nominal = (f"{_g(at_nominal[0]['error'])} m ({_g(p['nominal'])})" if at_nominal
+                   and at_nominal[0]["error"] is not None else "—")
+        lines.append(f"| {_label(p['parameter'])} | {arrow} | {p['verdict']} | {upto} | "
+                     f"{smallest} | {nominal} |")
+    return head + "\n\n" + "\n".join(lines)
+
+
 def _comparison(out: Path) -> str:
     data = _load(out, "comparison.json").get("noise")
     if data is None:
@@ -274,6 +303,7 @@ BLOCKS: dict[str, Block] = {
     "complexity-timing": Block(_complexity_timing, timing=True),
     "comparison": Block(_comparison),
     "analysis": Block(_analysis),
+    "remark5": Block(_remark5),
     "sensitivity": Block(_sensitivity),
     "adaptation": Block(_adaptation),
     "paper-timing": Block(_timings, timing=True),

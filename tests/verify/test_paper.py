@@ -35,7 +35,7 @@ def test_paper_sweep_step(tmp_path):
 def test_paper_remark5_step_appends_lines_and_files(tmp_path):
     s = Scenario.load("paper").with_simulation(duration=21.0)
     ctx = SimpleNamespace(scenario=s, out=tmp_path, progress=False, files={}, lines=[])
-    paper_remark5_step(ctx)
+    paper_remark5_step(ctx, seeds=1, refine=False)   # the refined study: test_remark5.py
     assert set(FILES) <= set(ctx.files)
     assert any(ln.startswith("# Remark 5 checked by simulation") for ln in ctx.lines)
     assert not any("wrote" in ln for ln in ctx.lines)
