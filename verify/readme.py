@@ -89,7 +89,7 @@ def _g(x: float, digits: int = 3) -> str:
     if x is None or not math.isfinite(x):
         return "—"
     s = f"{x:.{digits}g}"
-    if "e" in s and 1e3 <= abs(x) < 1e6:     # 3217, not 3.22·10^3
+    if "e" in s and 1 <= abs(x) < 1e6:     # 3217, not 3.22·10^3
         s = f"{x:.0f}"
     if "e" in s:
         m, e = s.split("e")
@@ -121,19 +121,22 @@ def _measured(out: Path) -> str:
 # --------------------------------------------------------------------------- blocks
 
 def _tracking(out: Path) -> str:
-    rows = ["| run | rms S11 (m) | rms S12 (m) | rms S̄13 (rad) | max \\|u\\| (V) | final â |",
-            "|---|---|---|---|---|---|"]
+    rows = ["| run | rms S11 (m) | rms S12 (m) | rms S̄13 (rad) | max \\|u\\| (V), at t (s) | "
+            "max \\|u\\| after T0 (V), at t (s) | final â |", "|---|---|---|---|---|---|---|"]
     names = {"noise": "DSC, τ_d ~ N(0, 0.5) (the paper's run)", "noise-free": "DSC, τ_d = 0",
              "backstepping": "backstepping, τ_d ~ N(0, 0.5)"}
     t_settle = None
     for key, label in names.items():
         s = _load(out, f"{key}/summary.json")
         t_settle = s["t_settle"]
+        late = ("—" if s.get("max_abs_u_late") is None else
+                f"{_g(s['max_abs_u_late'])}, {_g(s['t_max_abs_u_late'], 4)}")
         rows.append(f"| {label} | {_g(s['S11']['rms'])} | {_g(s['S12']['rms'])} | "
-                    f"{_g(s['Sbar13']['rms'])} | {_g(s['max_abs_u'], 4)} | "
+                    f"{_g(s['Sbar13']['rms'])} | {_g(s['max_abs_u'], 4)}, "
+                    f"{_g(s['t_max_abs_u'])} | {late} | "
                     + ", ".join(_g(a) for a in s["final_ahat"]) + " |")
-    return (f"rms and max after t = {_g(t_settle)} s; max |u| over the whole run.\n\n"
-            + "\n".join(rows))
+    return (f"rms after T0 = {_g(t_settle)} s; max |u| over the whole run (the spike at the "
+            f"start) and after T0.\n\n" + "\n".join(rows))
 
 
 def _complexity(out: Path) -> str:

@@ -82,7 +82,6 @@ PEAK_TIMES = {"max_u": "t_max_u", "max_u_late": "t_max_u_late", "max_ia": "t_max
 #: Metrics that are differentiable in the parameters (away from divergence).
 SMOOTH_METRICS = ("rms_S11", "rms_S12", "rms_Sbar13", "energy", "ahat1", "ahat2", "ahat3",
                   "ahat4")
-#: Units, for tables and plots.
 #: Units, for tables and plots ("" for a dimensionless number: the estimates â1..â4 are
 #: printed in the paper's units, which it does not state, and ``diverged`` is a flag).
 UNITS = {"rms_S11": "m", "rms_S12": "m", "rms_Sbar13": "rad", "max_S11": "m", "max_S12": "m",

@@ -218,7 +218,7 @@ class PieceResult:
 
     def _at(self, i: int, *, side: str = "both") -> str:
         """``'k1 = 4.3'`` with the bracket: ``' (bracket 4.1–4.5, within 5 %)'``."""
-        x, lab = float(self.values[i]), f"{self.piece.label} = {self.values[i]:.3g}"
+        lab = f"{self.piece.label} = {self.values[i]:.3g}"
         if i in (0, len(self.values) - 1) and side == "both":
             return lab + " (the end of the sweep)"
         lo, hi = self.side_bracket(i, side=side)
