@@ -11,7 +11,8 @@ disturbance on) for ``duration`` seconds under each scheme and compares
   error ‖(S11, S12)‖ (m) and the rms heading error |S̄13| (rad), kept apart
   because their units differ (``window_rms_S1``, ‖S1‖ over all three, mixes
   m and rad and is kept in the JSON only for older readers);
-* the peak |u| over the run (and per window);
+* the peak |u| over the run (said once when it is the same for every law: the spike at
+  t = 0), after the first window, and per window;
 * the estimates: final value, maximum, minimum, and the slope of a linear fit
   over the last ``slope_window`` seconds (the drift rate);
 * whether the run diverged.
@@ -81,6 +82,7 @@ from ...design.scenario import Scenario
 from ...design.usertext import mpl_literal
 from ...symbolic.adaptation import ADAPTATION_KINDS
 from ..sim.errors import DivergenceError
+from ..sim.metrics import constant_metrics
 from ..sim.simulation import simulate
 from ..sim.trace import Trace
 
@@ -167,6 +169,18 @@ def _slope(t: np.ndarray, y: np.ndarray) -> float | None:
         return None
     tc = t - t.mean()
     return float(np.dot(tc, y - y.mean()) / np.dot(tc, tc))
+
+
+def _late_peak(window_peak_u: Sequence[float | None]) -> float | None:
+    """The largest per-window peak |u| after the first window (None if there is none).
+
+    Examples
+    --------
+    >>> _late_peak([26.3, 8.3, None, 9.3]), _late_peak([26.3])
+    (9.3, None)
+    """
+    later = [v for v in window_peak_u[1:] if v is not None]
+    return max(later) if later else None
 
 
 @dataclass
@@ -316,7 +330,13 @@ class AdaptationStudy:
                 for stat, label in (("rms", "rms"), ("max_abs", "max")):
                     row(f"{s1} {label}, {span}".ljust(23) + f"[{units[s1]}]",
                         [getattr(r, part)[s1][stat] for r in res])
-        row("peak |u| over the run   [V]", [r.peak_u for r in res])
+        same = constant_metrics([{"peak_u": r.peak_u} for r in res], ("peak_u",))
+        if same:   # the spike at the start, the same for every law: say it once, no row
+            spike = f"peak |u| over the run: {same['peak_u'].value:.4g} V for every scheme"
+        else:
+            row("peak |u| over the run   [V]", [r.peak_u for r in res])
+        row(f"peak |u| after {self.window:g} s [V]",
+            [_late_peak(r.window_peak_u) for r in res])
         for j in range(4):
             row(f"ahat{j + 1} final", [r.final_ahat[j] for r in res])
             row(f"ahat{j + 1} max", [r.max_ahat[j] for r in res])
@@ -331,6 +351,8 @@ class AdaptationStudy:
             for r in res:
                 lines.append(f"  {r.scheme:11s}" + " ".join(
                     "—" if v is None else f"{v:.4f}" for v in getattr(r, key)))
+        if same:
+            lines.append(spike + " (the step into the initial error, before any law acts)")
         lines.append(f"peak |u| per {self.window:g} s window [V]:")
         for r in res:
             lines.append(f"  {r.scheme:11s}" + " ".join(

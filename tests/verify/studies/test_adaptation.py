@@ -14,6 +14,7 @@ from dsclab.verify.sim.trace import Trace
 from dsclab.verify.studies.adaptation import (
     DEFAULT_AHAT_MAX,
     FILES,
+    AdaptationStudy,
     SchemeResult,
     adaptation_study,
     study_scenario,
@@ -186,3 +187,25 @@ def test_figure_has_one_unit_per_axis(study):
     text = study.report()
     assert "rms position error" in text and "rms heading error" in text
     assert "S11, S12 in m, S̄13 in rad" not in text
+
+
+def test_a_peak_that_is_the_same_for_every_law_is_said_once_not_tabled():
+    """The whole-run peak |u| is the t = 0 spike for every law: one line, not a flat row."""
+    t = np.arange(0.0, 10.0 + 1e-9, 0.01)
+    results = {}
+    for scheme, late in (("sigma", 1.0), ("e-mod", 2.0)):
+        tr = Trace.empty(t.size)
+        tr.t[:] = t
+        tr.u[:] = np.vstack([np.where(t < 0.1, 26.0, late * np.sin(t)), np.zeros_like(t)])
+        results[scheme] = SchemeResult.from_trace(scheme, tr, window=5.0, slope_window=4.0)
+    study = AdaptationStudy(scenario="x", duration=10.0, cycle="c", period=10.0, window=5.0,
+                            slope_window=4.0, nu=(0.0,) * 4, ahat_max=(1.0,) * 4,
+                            results=results)
+    text = study.report()
+    assert "peak |u| over the run: 26 V for every scheme" in text
+    assert "peak |u| over the run   [V]" not in text
+    late = [ln for ln in text.splitlines() if ln.startswith("peak |u| after 5 s [V]")]
+    want = [f"{np.abs(late_amp * np.sin(t[t >= 5.0])).max():.4g}" for late_amp in (1.0, 2.0)]
+    assert len(late) == 1 and late[0].split()[-2:] == want
+    results["e-mod"].peak_u = 30.0     # the laws differ: the row is back
+    assert "peak |u| over the run   [V]" in study.report()
