@@ -155,20 +155,9 @@ class BatchRunner:
                              "controller (simulation.integrator = 'rk4', discretization = "
                              "'continuous')")
         check_study(scenario, 1, field=STEP_FIELD)   # one run's inputs, before any graph of them
-        n = opts.n_steps
-        K = chunk_size(n)
-        chunk = compiled_chunk(scenario.reference, scenario.controller, K,
-                               adjoints=tuple(adjoints))
-        X0 = ca.MX.sym("X0", N_X)
-        a0 = ca.MX.sym("a0", N_ACC)
-        q = ca.MX.sym("q", N_P + 1)
-        E = ca.MX.sym("E", 3, n)
-        mp = ca.MX.sym("mp", 3)
-        Xe, ae = chunk.mapaccum("chunks", n // K, [0, 1], [0, 1])(
-            X0, a0, ca.repmat(q, 1, n // K), E, ca.repmat(mp, 1, n // K))
-        run = ca.Function("run", [X0, a0, q, E, mp], [Xe[:, -1], ae[:, -1]],
-                          ["X0", "a0", "q", "E", "mp"], ["X_end", "a_end"])
-        return cls(n, K, run, opts.duration)
+        return _runner(scenario.reference, scenario.controller, opts.n_steps, opts.duration,
+                       tuple(adjoints))
+
 
     def inputs(self, scenario: Scenario, options: MetricOptions | None = None) -> list:
         """(X0, a0, q, E, mp) of one run of ``scenario``."""
@@ -200,3 +189,25 @@ class BatchRunner:
         a_end = np.asarray(a_end).reshape(N_ACC, n)
         t0 = (MetricOptions() if options is None else options).t0
         return [finalize(a_end[:, j], duration=self.duration, t0=t0) for j in range(n)]
+
+
+@lru_cache(maxsize=8)
+def _runner(schedule, controller, n: int, duration: float, adjoints: tuple) -> BatchRunner:
+    """The :class:`BatchRunner` of one schedule, controller and horizon, built once.
+
+    Studies call :meth:`BatchRunner.for_scenario` once per batch of runs (a Remark 5
+    refinement round, a sweep block); reusing the runner reuses its ``run`` Function,
+    so the mapped (threaded) copies of it in :func:`_mapped` are built once per size.
+    """
+    K = chunk_size(n)
+    chunk = compiled_chunk(schedule, controller, K, adjoints=adjoints)
+    X0 = ca.MX.sym("X0", N_X)
+    a0 = ca.MX.sym("a0", N_ACC)
+    q = ca.MX.sym("q", N_P + 1)
+    E = ca.MX.sym("E", 3, n)
+    mp = ca.MX.sym("mp", 3)
+    Xe, ae = chunk.mapaccum("chunks", n // K, [0, 1], [0, 1])(
+        X0, a0, ca.repmat(q, 1, n // K), E, ca.repmat(mp, 1, n // K))
+    run = ca.Function("run", [X0, a0, q, E, mp], [Xe[:, -1], ae[:, -1]],
+                      ["X0", "a0", "q", "E", "mp"], ["X_end", "a_end"])
+    return BatchRunner(n, K, run, duration)
