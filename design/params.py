@@ -24,7 +24,24 @@ import numpy as np
 from ..symbolic.symbols import GAINS, PHYSICAL
 from .errors import ScenarioError
 
-__all__ = ["PhysicalParams", "Gains", "check_number"]
+__all__ = ["PhysicalParams", "Gains", "check_number", "paper_name", "GREEK_PREFIXES"]
+
+#: ASCII prefix of a gain's name → the Greek letter the paper writes (``gamma4`` is γ4).
+GREEK_PREFIXES = (("gamma", "γ"), ("sigma", "σ"), ("tau", "τ"), ("delta", "δ"))
+
+
+def paper_name(name: str) -> str:
+    """A gain's name as the paper writes it.
+
+    Examples
+    --------
+    >>> paper_name("gamma4"), paper_name("tau2"), paper_name("k1")
+    ('γ4', 'τ2', 'k1')
+    """
+    for ascii_name, greek in GREEK_PREFIXES:
+        if name.startswith(ascii_name):
+            return greek + name[len(ascii_name):]
+    return name
 
 
 def check_number(field: str, value: Any, *, positive: bool = False, nonneg: bool = False) -> float:

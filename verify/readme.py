@@ -41,6 +41,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+from ..design.params import paper_name as _label
+
 __all__ = ["Block", "BLOCKS", "ReadmeError", "find_blocks", "replace_blocks", "render",
            "stale_blocks", "update_readme"]
 
@@ -97,17 +99,6 @@ def _g(x: float, digits: int = 3) -> str:
     elif abs(x) >= 10000:
         s = f"{round(x):,}".replace(",", " ")
     return s.replace("-", "−")
-
-
-_GREEK = (("gamma", "γ"), ("sigma", "σ"), ("tau", "τ"), ("delta", "δ"))
-
-
-def _label(name: str) -> str:
-    """A gain's name as the paper writes it: ``gamma4`` → ``γ4``."""
-    for k, g in _GREEK:
-        if name.startswith(k):
-            return g + name[len(k):]
-    return name
 
 
 def _measured(out: Path) -> str:

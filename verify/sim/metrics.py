@@ -69,7 +69,7 @@ from ...design.functions import N_X, N_Y, X_LAYOUT, Y_LAYOUT
 
 __all__ = ["METRICS", "SMOOTH_METRICS", "UNITS", "PEAK_TIMES", "CONSTANT_RTOL", "MetricOptions",
            "accumulator_step", "N_ACC", "initial_accumulator", "finalize", "trace_metrics",
-           "Constant", "constant_metrics", "axis_label", "with_unit"]
+           "Constant", "constant_metrics", "axis_label", "with_unit", "position_error"]
 
 #: Metric names, in the order of :func:`finalize`'s vector.
 METRICS = ("rms_S11", "rms_S12", "rms_Sbar13", "max_S11", "max_S12", "max_Sbar13",
@@ -373,3 +373,16 @@ def trace_metrics(trace, options: MetricOptions | None = None) -> dict:
     a = acc(initial_accumulator(X[:, 0]), X[:, 1:], Y[:, :n], t[:n], dt, opts.vector())
     a_final = np.asarray(a)[:, -1]
     return finalize(a_final, duration=float(t[-1] - t[0]), t0=opts.t0)
+
+
+def position_error(row) -> float:
+    """The rms position error √(rms S11² + rms S12²) (m) of a row of metrics.
+
+    The one error Remark 5 and the Monte Carlo study rank runs by.
+
+    Examples
+    --------
+    >>> position_error({"rms_S11": 0.03, "rms_S12": 0.04})
+    0.05
+    """
+    return float(np.hypot(row["rms_S11"], row["rms_S12"]))

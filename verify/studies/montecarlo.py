@@ -60,7 +60,7 @@ from ...design.scenario import Scenario
 from ...design.usertext import mpl_literal
 from ..sim.batch import default_workers
 from ..sim.budget import check_study, check_window
-from ..sim.metrics import UNITS, Constant, MetricOptions, constant_metrics
+from ..sim.metrics import UNITS, Constant, MetricOptions, constant_metrics, position_error
 from .sensitivity import check_batchable, evaluate_in_batches
 from .sensitivity.common import BATCH
 
@@ -120,10 +120,6 @@ def perturbed_scenarios(scenario: Scenario, *, n: int, spread: float, seed: int 
     factors = 1.0 + rng.uniform(-spread, spread, size=(n, len(names)))
     seeds = rng.integers(0, _SEED_MAX, size=n)
     return [_variant(scenario, factors[i], int(seeds[i])) for i in range(n)], factors, seeds
-
-
-def _pos_error(row: dict) -> float:
-    return math.hypot(row["rms_S11"], row["rms_S12"])
 
 
 @dataclass
@@ -196,7 +192,7 @@ class MonteCarlo:
         ``"rms_pos"`` is √(rms S11² + rms S12²).  Diverged runs count as the worst.
         """
         from scipy.stats import spearmanr
-        y = (np.array([_pos_error(r) for r in self.rows]) if metric == "rms_pos"
+        y = (np.array([position_error(r) for r in self.rows]) if metric == "rms_pos"
              else self.values(metric))
         y = np.where(np.isfinite(y), y, np.inf)
         if self.n < 3 or np.all(y == y[0]):
@@ -286,7 +282,7 @@ class MonteCarlo:
             dev = ", ".join(f"{PhysicalParams.names()[j]} {100 * (self.factors[i, j] - 1):+.0f}%"
                             for j in shown)
             what = (f"diverged at {r['diverged_time']:g} s" if r["diverged"] else
-                    f"rms pos {_pos_error(r):.4g} m, max pos {r['max_pos']:.3g} m, max |u| "
+                    f"rms pos {position_error(r):.4g} m, max pos {r['max_pos']:.3g} m, max |u| "
                     f"after {self.options.t0:g} s {r['max_u_late']:.3g} V")
             lines.append(f"    {rank + 1}. run {i:<4} {what}; {dev}")
         lines += [f"  wrote {p}" for p in self.files.values()]
@@ -425,7 +421,7 @@ def montecarlo(scenario: Scenario, *, n: int = 200, spread: float | str = 0.2, s
         r = rows[i]
         if r["diverged"]:
             return (1, -r["diverged_time"])
-        return (0, _pos_error(r))
+        return (0, position_error(r))
     order = sorted(range(n), key=badness, reverse=True)[:worst]
     mc = MonteCarlo(scenario, n, spread, seed, float(band), opts, rows, factors, seeds, nominal,
                     order, 0.0)

@@ -69,11 +69,12 @@ from typing import Any, Sequence
 import numpy as np
 
 from ...design.errors import ScenarioError
+from ...design.params import paper_name
 from ...design.scenario import MAX_SEED, Scenario
 from ..sim.batch import BatchRunner
-from ..sim.metrics import MetricOptions
+from ..sim.metrics import MetricOptions, position_error
 from .refine import DEFAULT_REL_TOL
-from .remark5_piece import PieceResult, _err
+from .remark5_piece import PieceResult
 from .sensitivity import check_batchable
 
 __all__ = ["Piece", "PIECES", "Verdict", "judge", "PieceResult", "Remark5Study",
@@ -92,7 +93,6 @@ VERDICTS = ("holds", "holds up to", "no effect", "refuted")
 #: Files written by :meth:`Remark5Study.save`.
 FILES = ("remark5.txt", "remark5.json", "remark5.png")
 
-_GREEK = {"gamma": "γ", "sigma": "σ", "tau": "τ"}
 
 
 @dataclass(frozen=True)
@@ -111,10 +111,7 @@ class Piece:
     @property
     def label(self) -> str:
         """The gain's name as in the paper (γ1, τ2, σ3, k1)."""
-        for k, g in _GREEK.items():
-            if self.parameter.startswith(k):
-                return g + self.parameter[len(k):]
-        return self.parameter
+        return paper_name(self.parameter)
 
     @property
     def claim(self) -> str:
@@ -509,5 +506,5 @@ def _fine_checks(scenario: Scenario, results: list, *, workers, options) -> int:
         ratio = dt / x if res.piece.parameter.startswith("tau") else None
         res.fine_check = {"value": x, "dt": dt / 10, "diverged": bool(r["diverged"]),
                           "diverged_time": None if not r["diverged"] else r["diverged_time"],
-                          "error": None if r["diverged"] else _err(r), "dt_ratio": ratio}
+                          "error": None if r["diverged"] else position_error(r), "dt_ratio": ratio}
     return len(todo)

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ..sim.metrics import position_error
 from .refine import DEFAULT_REL_TOL
 
 __all__ = ["PieceResult", "RK4_LIMIT", "RUN_FIELDS"]
@@ -37,10 +38,6 @@ __all__ = ["PieceResult", "RK4_LIMIT", "RUN_FIELDS"]
 RK4_LIMIT = 2.785
 #: Metrics kept per run in remark5.json.
 RUN_FIELDS = ("rms_S11", "rms_S12", "rms_Sbar13", "max_u", "diverged", "diverged_time")
-
-
-def _err(row: dict) -> float:
-    return math.hypot(row["rms_S11"], row["rms_S12"])
 
 
 @dataclass
@@ -78,7 +75,7 @@ class PieceResult:
     @property
     def errors(self) -> np.ndarray:
         """rms position error per value and seed (NaN: not run or diverged)."""
-        return self._per_seed(lambda r: math.nan if r["diverged"] else _err(r))
+        return self._per_seed(lambda r: math.nan if r["diverged"] else position_error(r))
 
     @property
     def n_seeds(self) -> np.ndarray:
@@ -323,7 +320,7 @@ class PieceResult:
         for x, c, run, e, sd in zip(self.values, self.coarse, self.runs, self.error, self.sd):
             pts.append({"value": float(x), "stage": "coarse" if c else "refined",
                         "error": clean(e), "sd": clean(sd),
-                        "runs": [{"seed": s, "error": clean(_err(r)),
+                        "runs": [{"seed": s, "error": clean(position_error(r)),
                                   "saturated": bool(not r["diverged"]
                                                     and r["max_u"] > self.u_limit),
                                   **{k: (bool(r[k]) if k == "diverged" else clean(r[k]))

@@ -31,7 +31,7 @@ import numpy as np
 
 from ...design.errors import ScenarioError
 from ...design.scenario import Scenario
-from ..sim.metrics import MetricOptions
+from ..sim.metrics import MetricOptions, position_error
 from .refine import DEFAULT_REL_TOL, MinimumSearch, TransitionSearch, local_minima
 from .refine import refine as refine_searches
 from .refine import transitions as find_transitions
@@ -88,7 +88,7 @@ def run_study(scenario: Scenario, sweeps: Sequence[tuple], *, seeds: Sequence[in
     Returns a :class:`~dsclab.verify.studies.remark5.Remark5Study` with
     ``runs`` = runs per stage; ``seconds`` and the dt/10 checks are the caller's.
     """
-    from .remark5 import PieceResult, Remark5Study, Verdict, _err, judge
+    from .remark5 import PieceResult, Remark5Study, Verdict, judge
     seeds = tuple(int(s) for s in seeds)
     cache: dict[tuple, dict] = {}
 
@@ -114,7 +114,7 @@ def run_study(scenario: Scenario, sweeps: Sequence[tuple], *, seeds: Sequence[in
 
     def objective(parameter, value):
         rs = [cache[(parameter, value, s)] for s in seeds]
-        return math.nan if any(fails(r) for r in rs) else float(np.mean([_err(r) for r in rs]))
+        return math.nan if any(fails(r) for r in rs) else float(np.mean([position_error(r) for r in rs]))
 
     counts["replicate"] = run([(p.parameter, float(v), s) for p, _, vals in sweeps for v in vals
                                if not fails(cache[(p.parameter, float(v), seeds[0])])

@@ -30,7 +30,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ....design.errors import ScenarioError
-from ....design.params import Gains, PhysicalParams
+from ....design.params import GREEK_PREFIXES, Gains, PhysicalParams
 from ....design.scenario import MAX_SEED, Scenario
 from ...sim.budget import check_runs
 
@@ -56,7 +56,6 @@ MODES = ("oat", "grid")
 
 _GROUPS = {"sigma": ("sigma1", "sigma2", "sigma3", "sigma4")}
 _TIME_CONSTANTS = ("tau2", "tau3")
-_GREEK = (("γ", "gamma"), ("σ", "sigma"), ("τ", "tau"), ("δ", "delta"))
 _MAX_VALUES = 100_000
 
 
@@ -86,7 +85,7 @@ class SchedulerError(ConnectionError):
 
 def _canonical_name(text: str) -> str:
     name = text.strip()
-    for greek, ascii_name in _GREEK:
+    for ascii_name, greek in GREEK_PREFIXES:
         name = name.replace(greek, ascii_name)
     for prefix in ("gains.", "physical."):
         if name.startswith(prefix):
