@@ -11,14 +11,22 @@ Two searches, both in u = ln x:
 
 *minimum* (:class:`MinimumSearch`)
     Starts from a bracket of sampled points ``lo < x < hi`` with f(x) ≤ f(lo),
-    f(hi) and, each round, evaluates the log-midpoints of both halves of the
-    current bracket (2 points per round).  The best sampled point and its two
-    sampled neighbours form the next bracket, half as wide (in ln x) as the
-    last.  It stops when the best point is within ``rel_tol`` of both bracket
-    ends, max(hi/x, x/lo) ≤ 1 + rel_tol: then, if f is unimodal in the
-    bracket, x is within ``rel_tol`` of its true minimizer.  Failed points
-    (NaN) count as +∞, so a minimum next to a failure converges onto the
-    failure boundary and says so (:attr:`Minimum.next_to_failure`).
+    f(hi).  The best sampled point and its two sampled neighbours form the
+    bracket; the search stops when the best point is within ``rel_tol`` of
+    both bracket ends, max(hi/x, x/lo) ≤ 1 + rel_tol: then, if f is unimodal
+    in the bracket, x is within ``rel_tol`` of its true minimizer.  Each round
+    (``method="parabolic"``, the default) bisects both halves while the
+    bracket is wider than a factor 1.5 on a side (a wide bracket may hold two
+    minima), then evaluates the vertex of the parabola through the bracket in
+    ln x and its two neighbours a step ln(1 + 0.9 rel_tol) away, so a smooth
+    minimum is usually located in one or two such rounds (7 points from a
+    half-decade grid, against 10 for bisection alone); when the parabola is not
+    convex, an end failed, or the last round did not halve the bracket, it
+    falls back to the log-midpoints of both halves (Brent's safeguard).
+    ``method="bisect"`` always takes the log-midpoints (2 points per round,
+    10 points from a half-decade grid to 5 %).  Failed points (NaN) count as
+    +∞, so a minimum next to a failure converges onto the failure boundary
+    and says so (:attr:`Minimum.next_to_failure`).
 *transition* (:class:`TransitionSearch`)
     Between a point that works and one that fails, bisect in ln x (one point
     per round, or ``per_round`` log-evenly spaced points) until the last
@@ -28,7 +36,7 @@ Two searches, both in u = ln x:
 :func:`refine` runs any number of searches together: each round collects
 the points every unfinished search proposes and calls ``evaluate`` once, so
 15 sweeps × (minima + transitions) cost as many calls as the slowest search
-has rounds (5 rounds from a half-decade grid to 5 %).
+has rounds (5 bisections of a transition from a half-decade grid to 5 %).
 
 Examples
 --------
@@ -39,8 +47,9 @@ A cheap analytic objective, (ln x - ln 4.3)² + 1, from a half-decade grid:
 >>> m = refine_minimum(f, 3.0 / np.sqrt(10), 3.0, 3.0 * np.sqrt(10))
 >>> abs(m.x / 4.3 - 1) < 0.05, m.lo < 4.3 < m.hi, m.converged
 (True, True, True)
->>> m.n_evals
-10
+>>> m.n_evals, refine_minimum(f, 3.0 / np.sqrt(10), 3.0, 3.0 * np.sqrt(10),
+...                           method="bisect").n_evals
+(7, 10)
 
 A failure above 7.5 (NaN), found by bisection between 3 and 30:
 
@@ -59,12 +68,21 @@ from typing import Callable, Sequence
 import numpy as np
 
 __all__ = ["Minimum", "Transition", "MinimumSearch", "TransitionSearch", "local_minima",
-           "transitions", "refine", "refine_minimum", "refine_transition", "DEFAULT_REL_TOL"]
+           "transitions", "refine", "refine_minimum", "refine_transition", "parabola_vertex",
+           "DEFAULT_REL_TOL", "METHODS"]
 
 #: Default relative tolerance in x of a located minimum or transition.
 DEFAULT_REL_TOL = 0.05
 #: Rounds after which a search gives up (reported as ``converged = False``).
 MAX_ROUNDS = 30
+#: Steps of :class:`MinimumSearch` (see the module docstring).
+METHODS = ("parabolic", "bisect")
+#: Spacing of the parabolic step's points, as a fraction of ``ln(1 + rel_tol)``.
+_STEP = 0.9
+#: The parabolic steps start once max(hi/x, x/lo) is below this (two bisections of a
+#: half-decade bracket): a wider bracket may hold two minima, and bisecting both
+#: halves first finds the lower one as often as plain bisection does.
+_PARABOLIC_FROM = 1.5
 
 
 def _check(rel_tol: float) -> float:
@@ -140,25 +158,33 @@ class MinimumSearch:
     """Batched refinement of the bracket ``lo < x < hi`` (see the module docstring).
 
     ``f_lo``, ``f_x``, ``f_hi`` are the objective at the starting points
-    (NaN = failed).  Use with :func:`refine`, or drive by hand with
-    :meth:`propose` / :meth:`update`.
+    (NaN = failed).  ``method`` is one of :data:`METHODS`.  Use with
+    :func:`refine`, or drive by hand with :meth:`propose` / :meth:`update`.
 
     Examples
     --------
-    >>> s = MinimumSearch(1.0, 2.0, 4.0, 3.0, 1.0, 2.0)
+    >>> s = MinimumSearch(1.0, 2.0, 4.0, 3.0, 1.0, 2.0, method="bisect")
     >>> s.propose()
     [1.4142135623730951, 2.8284271247461903]
+    >>> [round(v, 4) for v in MinimumSearch(1.0, 1.2, 1.44, 3.0, 1.0, 2.0).propose()]
+    [1.237, 1.2926]
     """
 
     def __init__(self, lo: float, x: float, hi: float, f_lo: float, f_x: float, f_hi: float,
-                 *, rel_tol: float = DEFAULT_REL_TOL, max_rounds: int = MAX_ROUNDS):
+                 *, rel_tol: float = DEFAULT_REL_TOL, max_rounds: int = MAX_ROUNDS,
+                 method: str = "parabolic"):
         if not 0.0 < lo < x < hi:
             raise ValueError(f"MinimumSearch: expected 0 < lo < x < hi, got {lo}, {x}, {hi}")
+        if method not in METHODS:
+            raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
         self.rel_tol = _check(rel_tol)
         self.max_rounds = max_rounds
+        self.method = method
         self.rounds = 0
         self.n_evals = 0
         self.samples = {float(lo): float(f_lo), float(x): float(f_x), float(hi): float(f_hi)}
+        self._width: list[float] = [math.log(hi / lo)]   # bracket width (ln) before each round
+        self._last = self._step = "bisect"                # kind of the last, next round
 
     def _bracket(self) -> tuple[float, float, float]:
         xs = sorted(self.samples)
@@ -181,7 +207,29 @@ class MinimumSearch:
             return []
         lo, x, hi = self._bracket()
         tol = 1.0 + self.rel_tol
-        return [_lmid(a, b) for a, b in ((lo, x), (x, hi)) if b / a > tol]
+        bisect = [_lmid(a, b) for a, b in ((lo, x), (x, hi)) if b / a > tol]
+        if self.method == "bisect" or max(hi / x, x / lo) > _PARABOLIC_FROM:
+            return bisect          # both halves explored while the bracket is wide
+        self._step = "bisect"
+        # Brent's safeguard: a parabolic round must halve the bracket, else bisect once
+        if self._last == "parabolic" and self._width[-1] > 0.5 * self._width[-2]:
+            return bisect
+        ys = [self.samples[v] for v in (lo, x, hi)]
+        if not all(math.isfinite(y) for y in ys):
+            return bisect
+        u = parabola_vertex(*(math.log(v) for v in (lo, x, hi)), *ys)
+        if u is None:
+            return bisect
+        h = _STEP * math.log(tol)
+        a, b = math.log(lo), math.log(hi)
+        # inside the bracket, at most h/2 from an end (which then serves as a neighbour)
+        u = min(max(u, a + 0.5 * h), b - 0.5 * h)
+        have = [math.log(v) for v in self.samples]
+        out = [math.exp(c) for c in (u - h, u, u + h)
+               if a < c < b and min(abs(c - w) for w in have) > 0.5 * h]
+        if out:
+            self._step = "parabolic"
+        return out or bisect
 
     def update(self, xs: Sequence[float], ys: Sequence[float]) -> None:
         """Record the objective at the proposed points."""
@@ -189,6 +237,9 @@ class MinimumSearch:
             self.samples[float(v)] = float(y)
             self.n_evals += 1
         self.rounds += 1
+        lo, _, hi = self._bracket()
+        self._width.append(math.log(hi / lo))
+        self._last = self._step
 
     def result(self) -> Minimum:
         lo, x, hi = self._bracket()
@@ -257,6 +308,27 @@ class TransitionSearch:
         r = max(self.fail / self.ok, self.ok / self.fail)
         return Transition(self.ok, self.fail, self.f_ok, self.n_evals, r <= 1.0 + self.rel_tol,
                           self.rel_tol, sorted(self.samples.items()))
+
+
+def parabola_vertex(u0: float, u1: float, u2: float, y0: float, y1: float,
+                    y2: float) -> float | None:
+    """Abscissa of the vertex of the parabola through three points; None if not convex.
+
+    Examples
+    --------
+    >>> parabola_vertex(0.0, 1.0, 3.0, 4.0, 1.0, 1.0)
+    2.0
+    >>> parabola_vertex(0.0, 1.0, 2.0, 1.0, 2.0, 1.0) is None     # a maximum
+    True
+    """
+    d1, d2 = u1 - u0, u1 - u2
+    num = d1 * d1 * (y1 - y2) - d2 * d2 * (y1 - y0)
+    den = d1 * (y1 - y2) - d2 * (y1 - y0)
+    # convex when the second divided difference is positive
+    curv = ((y2 - y1) / (u2 - u1) - (y1 - y0) / (u1 - u0)) / (u2 - u0)
+    if not (math.isfinite(curv) and curv > 0.0) or den == 0.0:
+        return None
+    return u1 - 0.5 * num / den
 
 
 def local_minima(x: Sequence[float], y: Sequence[float]) -> list[int]:
@@ -348,8 +420,10 @@ def refine(searches: Sequence[Search], evaluate: Callable[..., np.ndarray], *,
 
 
 def refine_minimum(f: Callable[[np.ndarray], np.ndarray], lo: float, x: float, hi: float, *,
-                   rel_tol: float = DEFAULT_REL_TOL) -> Minimum:
+                   rel_tol: float = DEFAULT_REL_TOL, method: str = "parabolic") -> Minimum:
     """Locate the minimum of ``f`` bracketed by ``lo < x < hi`` (f evaluates a batch).
+
+    ``method`` is :class:`MinimumSearch`'s.
 
     Examples
     --------
@@ -358,7 +432,7 @@ def refine_minimum(f: Callable[[np.ndarray], np.ndarray], lo: float, x: float, h
     (True, 1.0)
     """
     s = MinimumSearch(lo, x, hi, *np.asarray(f(np.array([lo, x, hi])), dtype=float),
-                      rel_tol=rel_tol)
+                      rel_tol=rel_tol, method=method)
     refine([s], f)
     return s.result()
 

@@ -13,24 +13,30 @@ Three stages, all through the batched runner:
    value for the gains to be increased, 10^-3.5 .. 10^2 for those to be
    decreased, in half decades, so the scenario's value is one of them; with
    other ``points`` the nearest point is moved onto it), with the scenario's
-   disturbance seed;
-2. *replicate*: every coarse run that converged is re-run with the other
-   disturbance seeds (``seeds`` = 3 by default: the scenario's own
-   ``disturbance.seed`` and ``seeds - 1`` more drawn from
-   ``numpy.random.default_rng(seed)``; one seed when the scenario has no
-   disturbance).  A value's error is the mean over the seeds, ± their
-   standard deviation; it *fails* when any seed fails;
-3. *refine* (:mod:`dsclab.verify.studies.refine`): around every interior local
-   minimum of the seed-mean curve (both neighbours converge, one is more than
-   ``rel_tol`` above it; not for a curve flatter than ``flat_tol``) a batched
-   bisection of the bracket in log space, and between every neighbouring pair
-   that works / fails a bisection, each until the located value is within
-   ``x_tol`` (5 %) of the next sampled value on either side; every refined
-   value is run with every seed.  Up to 6 passes
+   disturbance seed; the scenario's own value is one run shared by every sweep;
+2. *refine* (:mod:`dsclab.verify.studies.refine`), on the scenario's seed:
+   around every interior local minimum of the curve (both neighbours converge,
+   one is more than ``rel_tol`` above it; not for a curve flatter than
+   ``flat_tol``) parabolic steps in log space with a bisection safeguard, and
+   between every neighbouring pair that works / fails a bisection, each until
+   the located value is within ``x_tol`` (5 %) of the next sampled value on
+   either side.  Up to 6 passes
    (:data:`~dsclab.verify.studies.remark5_run.PASSES`): a minimum that shows up
-   while a transition is bisected is refined in the next pass.
+   while a transition is bisected is refined in the next pass;
+3. *replicate*: the values the report states (the scenario's, the smallest
+   error, the limit) are re-run with the other disturbance seeds (``seeds`` = 3
+   by default: the scenario's own ``disturbance.seed`` and ``seeds - 1`` more
+   drawn from ``numpy.random.default_rng(seed)``; one seed when the scenario
+   has no disturbance); their error is the mean over the seeds, ± the standard
+   deviation.  A value *fails* when any of its seeds fails: a failing replicate
+   starts another pass (refine, judge, replicate).
 
-The verdict (:func:`judge`) is read off the merged coarse + refined data, so
+The seeds shift the error almost uniformly (sd about 5e-5 m on the paper
+scenario against differences of 1e-3 m between sampled values), so one seed
+locates the values and the others measure the spread of what is reported.
+
+The verdict (:func:`judge`) is read off the merged coarse + refined values on the
+scenario's seed (:attr:`PieceResult.sweep_error`), so
 "smallest at", "holds up to" and "levels off from" name sampled values whose
 sampled neighbours are within ``x_tol`` (the report gives the bracket).
 :meth:`Remark5Study.contradictions` checks every verdict against the same data.
@@ -181,7 +187,7 @@ def judge(x: Sequence[float], error: Sequence[float], *, diverged: Sequence[bool
     """Judge one sweep against "the error decreases along ``x``".
 
     The study calls it on the merged coarse + refined values with the
-    seed-mean errors, a value failing when any seed fails.  Along ``x`` the
+    scenario seed's errors, a value failing when any seed fails.  Along ``x`` the
     *stretch* runs from the start while the error stays within ``rel_tol`` of
     its running minimum and no run fails after the first valid one; the
     verdict, with ``drop`` the relative decrease over the stretch and
@@ -321,9 +327,11 @@ class Remark5Study:
                  f"fails when it diverges or max |u| > {self.u_limit:.3g} V ("
                  + ("2x" if math.isclose(self.u_limit, 2 * self.nominal["max_u"]) else
                     "given; it is") + f" the scenario's {self.nominal['max_u']:.3g} V); "
-                 f"errors are means ± sd over {len(self.seeds)} disturbance seed"
-                 f"{'s' if len(self.seeds) > 1 else ''} ({', '.join(map(str, self.seeds))}), "
-                 f"{refined}; {self.n_runs} runs ({stages}) in {self.seconds:.1f} s",
+                 + (f"swept on seed {self.seeds[0]}, the stated values (the scenario's, "
+                    f"the smallest, the limit) replicated: their errors are means ± sd over "
+                    f"{len(self.seeds)} disturbance seeds ({', '.join(map(str, self.seeds))}), "
+                    if len(self.seeds) > 1 else f"one disturbance seed ({self.seeds[0]}), ")
+                 + f"{refined}; {self.n_runs} runs ({stages}) in {self.seconds:.1f} s",
                  "  " + ", ".join(f"{n} {k}" for k, n in c.items())]
         for p in self.pieces:
             lines.append(f"  {p.piece.label + ' ' + p.piece.arrow:<5} ({p.piece.claim}): "
@@ -455,8 +463,8 @@ def remark5_study(scenario: Scenario, *, out: str | Path | None = None,
     >>> s = Scenario.load('paper').with_simulation(duration=1.0)
     >>> st = remark5_study(s, points=3, pieces=PIECES[:2], options=MetricOptions(t0=0.5),
     ...                    fine_check=False, seeds=1, refine=False)
-    >>> [p.verdict.kind in VERDICTS for p in st.pieces], st.n_runs
-    ([True, True], 7)
+    >>> [p.verdict.kind in VERDICTS for p in st.pieces], st.n_runs   # 1 + 2 x 2: k = 3 is the base
+    ([True, True], 5)
     """
     from .remark5_run import run_study
     t_start = time.perf_counter()

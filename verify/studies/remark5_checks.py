@@ -6,7 +6,8 @@ seed) and lists each statement of its verdict that a sampled value
 contradicts; :meth:`Remark5Study.contradictions
 <dsclab.verify.studies.remark5.Remark5Study.contradictions>` collects them for
 the whole study, and the report prints their number.  Errors of two values are
-compared as means over the seeds both ran (all of them, in a study).
+compared on the scenario's disturbance seed (the first; every value has it),
+the curve the verdict is read off; a value fails when any seed run at it fails.
 
 Examples
 --------
@@ -40,7 +41,7 @@ def piece_contradictions(p, *, rel_tol: float = 0.01, flat_tol: float = 0.02) ->
     ``rel_tol`` and ``flat_tol`` are :func:`~dsclab.verify.studies.remark5.judge`'s.
     """
     v, x, name = p.verdict, p.values, p.piece.label
-    E = p.errors
+    E = p.errors[:, :1]          # the scenario seed's sweep (see the module docstring)
     ok = p.ok
     n = len(x)
     out: list[str] = []

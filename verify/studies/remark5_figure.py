@@ -1,8 +1,10 @@
 """The figure of the Remark 5 study (``remark5.png``): one panel per piece.
 
-Each panel plots the seed-mean rms position error against the swept gain
-(both axes logarithmic and labelled), coarse values as circles with their
-seed spread (± sd, usually smaller than the marker), refined values as small
+Each panel plots the rms position error on the scenario's disturbance seed
+(the curve the verdict is read off) against the swept gain (both axes
+logarithmic and labelled), coarse values as circles, the values the report
+states with the spread over the seeds (± sd, usually smaller than the marker,
+around the seed mean), refined values as small
 dots, saturated values as squares at their error, diverged values as crosses
 along the top; the scenario's value is a dashed line, the located smallest
 error a star with its bracket, and a limit set by a failure a shaded band
@@ -44,17 +46,17 @@ def _xlabel(piece) -> str:
 def _panel(ax, p, u_limit: float) -> None:
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-    x, e, sd, c = p.values, p.error, p.sd, p.coarse
+    x, e, sd, c = p.values, p.sweep_error, p.sd, p.coarse
     div, sat, ok = p.diverged, p.saturated, p.ok
     order = np.argsort(x)
     fin = order[np.isfinite(e[order]) & ~div[order]]
     ax.plot(x[fin], e[fin], color=_COLOURS["coarse"], lw=0.9, zorder=2)
     m = ok & c
-    ax.errorbar(x[m], e[m], yerr=np.nan_to_num(sd[m]), fmt="o", ms=4.5,
-                color=_COLOURS["coarse"], capsize=2, zorder=3)
+    ax.plot(x[m], e[m], "o", ms=4.5, color=_COLOURS["coarse"], zorder=3)
     m = ok & ~c
-    ax.errorbar(x[m], e[m], yerr=np.nan_to_num(sd[m]), fmt=".", ms=5,
-                color=_COLOURS["refined"], capsize=1.5, zorder=4)
+    ax.plot(x[m], e[m], ".", ms=5, color=_COLOURS["refined"], zorder=4)
+    m = ok & np.isfinite(sd)             # the replicated (stated) values: mean ± sd
+    ax.errorbar(x[m], p.error[m], yerr=sd[m], fmt="none", ecolor="k", capsize=2, zorder=5)
     m = sat & np.isfinite(e)
     ax.plot(x[m], e[m], "s", ms=5, color=_COLOURS["saturated"], zorder=4)
     if div.any():
@@ -125,7 +127,8 @@ def remark5_figure(study):
         Line2D([], [], color=_COLOURS["refined"], marker=".", ls="none", ms=8,
                label="added by the refinement"),
         Line2D([], [], color="k", marker="|", ls="none", ms=8,
-               label=f"± sd over {k} seed{'s' if k > 1 else ''} (mostly under the marker)"),
+               label=f"stated values: ± sd over {k} seed{'s' if k > 1 else ''} "
+                     "(mostly under the marker)"),
         Line2D([], [], color=_COLOURS["best"], marker="*", mec="k", ls="-", ms=12,
                label="smallest error, bar: its bracket (none at an end)"),
         Patch(color=_COLOURS["limit"], alpha=0.25, label="limit: last working → first failing"),

@@ -93,6 +93,25 @@ class PieceResult:
                          else np.nan for r, n in zip(e, self.n_seeds)])
 
     @property
+    def sweep_error(self) -> np.ndarray:
+        """The scenario seed's rms position error per value (NaN where it diverged).
+
+        The verdict is read off this curve (every value has that seed); the other
+        seeds replicate the values the report states (:meth:`reported`), whose
+        :attr:`error` is then the mean over the seeds.
+        """
+        return self.errors[:, 0]
+
+    def reported(self) -> list[int]:
+        """Indices of the values the report states: the scenario's, the smallest, the limit.
+
+        The study runs every seed on them (the text gives their mean ± sd).
+        """
+        v = self.verdict
+        i0 = int(np.argmin(np.abs(np.log(self.values / self.nominal))))
+        return sorted({i for i in (i0, v.best, v.limit) if i is not None})
+
+    @property
     def sd(self) -> np.ndarray:
         """Standard deviation of the error over the seeds (NaN with one seed)."""
         return np.array([np.std(r[np.isfinite(r)], ddof=1) if np.isfinite(r).sum() > 1
@@ -157,7 +176,7 @@ class PieceResult:
 
     def flat_band(self, i: int, *, rel_tol: float = 0.01) -> tuple[int, int]:
         """Indices (along the sweep) of the run of valid values around ``i`` within ``rel_tol``."""
-        e, ok = self.error, self.ok
+        e, ok = self.sweep_error, self.ok
         a = b = i
         while a > 0 and ok[a - 1] and e[a - 1] <= e[i] * (1 + rel_tol):
             a -= 1
@@ -186,12 +205,12 @@ class PieceResult:
         error (a shallow minimum there)."""
         if self.boundary(i) is not None:
             return True
-        x, e = float(self.values[i]), self.error[i]
+        x, e = float(self.values[i]), self.sweep_error[i]
         k = {float(v): j for j, v in enumerate(self.values)}
         for nb in self.bracket(i):
             j = k[nb]
             close = max(nb / x, x / nb) - 1.0 <= (self.x_tol or 0.0) * (1 + 1e-9)
-            flat = bool(self.ok[j]) and self.error[j] <= e * (1 + rel_tol)
+            flat = bool(self.ok[j]) and self.sweep_error[j] <= e * (1 + rel_tol)
             if j != i and not (close or flat):
                 return False
         return True
@@ -247,7 +266,7 @@ class PieceResult:
 
     def text(self) -> str:
         """The verdict with the evidence: errors, where runs diverge or saturate."""
-        v, e, x = self.verdict, self.error, self.values
+        v, e, x = self.verdict, self.sweep_error, self.values
         if v.limit is None:
             parts = [v.text(x, self.piece.label)]
         elif v.kind == "holds up to" or (v.kind == "no effect"
@@ -286,7 +305,7 @@ class PieceResult:
         if self.saturated.any():
             j = int(np.flatnonzero(self.saturated)[0])
             u = max(r["max_u"] for r in self.runs[j].values())
-            raw = e[j]
+            raw = self.error[j]
             parts.append(f"max |u| > {self.u_limit:.3g} V at {self._ranges(self.saturated)} "
                          f"({u:.3g} V at {x[j]:.3g}"
                          + (f", error still {raw:.4g} m" if np.isfinite(raw) else "") + ")")
@@ -299,7 +318,7 @@ class PieceResult:
     def contradictions(self, *, rel_tol: float = 0.01, flat_tol: float = 0.02) -> list[str]:
         """Statements of :meth:`text` that the piece's own data contradict (empty: none).
 
-        Checks, on the seed-mean errors (compared over the seeds both values ran):
+        Checks, on the scenario seed's errors (the curve the verdict is read off):
         no valid value has a smaller error than "smallest at"; along the
         direction the stretch up to "holds up to X" has no failure and does
         not grow by more than ``rel_tol``, the value after X fails as stated,

@@ -31,21 +31,69 @@ class Counter:
         return self.f(v)
 
 
+@pytest.mark.parametrize("method, per_round", [("parabolic", 3), ("bisect", 2)])
 @pytest.mark.parametrize("xmin", [3.05, 4.3, 6.0, 9.3])
 @pytest.mark.parametrize("rel_tol", [0.05, 0.01])
-def test_minimum_is_located_within_the_tolerance_from_a_half_decade_grid(xmin, rel_tol):
+def test_minimum_is_located_within_the_tolerance_from_a_half_decade_grid(xmin, rel_tol, method,
+                                                                          per_round):
     f = Counter(_bowl(xmin))
-    m = refine_minimum(f, 3.0 / math.sqrt(10), 3.0, 3.0 * math.sqrt(10), rel_tol=rel_tol)
+    m = refine_minimum(f, 3.0 / math.sqrt(10), 3.0, 3.0 * math.sqrt(10), rel_tol=rel_tol,
+                       method=method)
     assert m.converged and m.rel_width <= rel_tol * (1 + 1e-12)
     assert m.lo <= xmin <= m.hi                       # the bracket holds the true minimizer
     assert abs(m.x / xmin - 1) <= rel_tol             # hence x is within rel_tol of it
     assert m.error == pytest.approx(float(f.f(m.x)), rel=0, abs=0)
-    # batched: every round but the first call (the starting bracket) evaluates ≤ 2 points
+    # batched: every round but the first call (the starting bracket) evaluates ≤ per_round
     assert m.n_evals == sum(b.size for b in f.batches[1:])
-    assert all(b.size <= 2 for b in f.batches[1:]) and max(b.size for b in f.batches[1:]) == 2
+    assert all(b.size <= per_round for b in f.batches[1:])
     # the samples are every point seen, and x is their best
     xs, ys = zip(*m.samples)
     assert m.x == xs[int(np.argmin(ys))]
+
+
+def _skewed(xmin):
+    """Smooth, unimodal in ln x, far from a parabola: exp(d) - d with d = 2 ln(x / xmin)."""
+    return lambda v: np.exp(2 * np.log(np.asarray(v, float) / xmin)) \
+        - 2 * np.log(np.asarray(v, float) / xmin)
+
+
+def _vee(xmin):
+    """|ln x - ln xmin|: a kink, where the parabolic step is poor and the safeguard bisects."""
+    return lambda v: np.abs(np.log(np.asarray(v, float) / xmin))
+
+
+@pytest.mark.parametrize("shape", [_bowl, _skewed, _vee])
+@pytest.mark.parametrize("xmin", [3.05, 4.3, 6.0, 9.3, 1.2])
+def test_parabolic_steps_locate_every_shape_and_cost_fewer_points_on_smooth_ones(shape, xmin):
+    lo, x, hi = 3.0 / math.sqrt(10), 3.0, 3.0 * math.sqrt(10)
+    if xmin < 3.0:
+        lo, x, hi = 3.0 / 10, 3.0 / math.sqrt(10), 3.0
+    par = refine_minimum(shape(xmin), lo, x, hi)
+    bis = refine_minimum(shape(xmin), lo, x, hi, method="bisect")
+    for m in (par, bis):
+        assert m.converged and m.lo <= xmin <= m.hi and m.rel_width <= 0.05 * (1 + 1e-12)
+    if shape is _bowl:
+        assert par.n_evals <= 7 < bis.n_evals        # 2 bisections, a round of 3: 7 against 10
+    else:                                            # the safeguard bounds the cost
+        assert par.n_evals <= bis.n_evals + 3
+
+
+#: γ1 on the paper scenario (seed-mean error, m, from a bisection study): two minima
+#: between the grid points 1.58, 5 and 15.8, the lower one near 3.62
+_GAMMA1 = ((1.581, 0.2244), (2.812, 0.07178), (3.247, 0.05642), (3.489, 0.05392),
+           (3.617, 0.05373), (3.749, 0.05408), (4.33, 0.05806), (5.0, 0.06141),
+           (5.774, 0.06157), (6.668, 0.0595), (7.428, 0.05846), (8.891, 0.06162),
+           (15.81, 0.0735))
+
+
+def test_two_minima_in_a_wide_bracket_the_lower_is_found_as_by_bisection():
+    u, y = np.log([p[0] for p in _GAMMA1]), np.array([p[1] for p in _GAMMA1])
+    f = lambda v: np.interp(np.log(np.asarray(v, float)), u, y)
+    par = refine_minimum(f, 1.581, 5.0, 15.81)
+    bis = refine_minimum(f, 1.581, 5.0, 15.81, method="bisect")
+    for m in (par, bis):
+        assert m.lo <= 3.617 <= m.hi and m.converged
+    assert par.n_evals <= bis.n_evals      # a kinked (interpolated) curve: no gain, no loss
 
 
 def test_minimum_next_to_a_failure_converges_onto_the_boundary():
@@ -111,6 +159,8 @@ def test_bad_inputs_raise():
         MinimumSearch(2.0, 1.0, 3.0, 1, 1, 1)
     with pytest.raises(ValueError, match="rel_tol"):
         MinimumSearch(1.0, 2.0, 3.0, 1, 1, 1, rel_tol=0.0)
+    with pytest.raises(ValueError, match="method"):
+        MinimumSearch(1.0, 2.0, 3.0, 1, 1, 1, method="golden")
     with pytest.raises(ValueError, match="per_round"):
         TransitionSearch(1.0, 1.0, 2.0, per_round=0)
     with pytest.raises(ValueError, match="fails at ok"):

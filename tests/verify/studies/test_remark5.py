@@ -9,6 +9,7 @@ from dsclab.design.errors import ScenarioError
 from dsclab.design.scenario import Scenario
 from dsclab.verify.sim.metrics import MetricOptions
 from dsclab.verify.studies.remark5 import (
+    DEFAULT_POINTS,
     FILES,
     PIECES,
     VERDICTS,
@@ -133,7 +134,7 @@ def _piece(x, e, *, seeds=(0, 1), diverged=(), saturated=(), x_tol=0.05, verdict
                      for k, s in enumerate(seeds)})
     p = PieceResult(Piece("k1", "increase"), float(x[0]), x, runs, tuple(seeds),
                     np.ones(x.size, bool), None, 50.0, x_tol)
-    p.verdict = verdict or judge(x, p.error, diverged=p.diverged, saturated=p.saturated)
+    p.verdict = verdict or judge(x, p.sweep_error, diverged=p.diverged, saturated=p.saturated)
     return p
 
 
@@ -207,6 +208,77 @@ def test_study_contradictions_collects_the_pieces():
     assert f"contradicted by their own data: {len(st.contradictions())}" in st.report()
 
 
+def test_the_verdict_and_its_checks_follow_the_scenario_seed():
+    # seed 1 is offset by a different amount at each value, reordering the seed means
+    x = _dense(1.0, 10.0, 60)
+    e = np.log(x / 4.0) ** 2 + 1.0
+    p = _piece(x, e)
+    b = p.verdict.best
+    for j, r in enumerate(p.runs):
+        r[1] = _row(e[j] + (0.0 if j == b else -1e-3 * (1 + j % 2)) + 1e-2)
+    q = _piece(x, e, verdict=judge(x, p.sweep_error, diverged=p.diverged, saturated=p.saturated))
+    q.runs = p.runs
+    assert np.argmin(q.error) != b                    # the seed means would name another best
+    assert q.verdict.best == b and q.contradictions() == []
+    assert b in q.reported() and q.reported() == sorted(q.reported())
+
+
+def test_a_replicate_that_fails_makes_its_value_fail():
+    x = _dense(1.0, 10.0, 60)
+    e = np.log(x / 4.0) ** 2 + 1.0
+    p = _piece(x, e)
+    b = p.verdict.best
+    p.runs[b][1] = _row(e[b], u=100.0)                # another seed saturates at the best
+    assert p.saturated[b] and not p.ok[b]
+    assert any("failing value" in c for c in p.contradictions())   # the old verdict is wrong
+    v = judge(x, p.sweep_error, diverged=p.diverged, saturated=p.saturated)
+    assert v.best != b and v.failure == "saturated"
+
+
+def _fake_evaluate(calls, bad_seed, band=(4.45, 4.75)):
+    """A stand-in for the batched runner: k1's error, smallest at 4.6; ``bad_seed`` saturates
+    on ``band`` (every seed above k1 = 40), every seed diverges above 90."""
+    def evaluate(scenarios, **kw):
+        calls.append(len(scenarios))
+        rows = []
+        for sc in scenarios:
+            k1, seed = sc.gains.k1, sc.disturbance.seed
+            u = 100.0 if (band[0] < k1 < band[1] and seed == bad_seed) or k1 > 40 else 20.0
+            rows.append({"rms_S11": 0.05 + 0.01 * math.log(k1 / 4.6) ** 2 + 1e-5 * (seed % 3),
+                         "rms_S12": 0.0, "rms_Sbar13": 0.0, "max_u": u,
+                         "diverged": float(k1 > 90),
+                         "diverged_time": 1.0 if k1 > 90 else float("nan")})
+        return rows
+    return evaluate
+
+
+@pytest.mark.parametrize("bad", [False, True])
+def test_refinement_on_one_seed_replicates_the_stated_values_and_repasses_on_failure(
+        monkeypatch, bad):
+    from dsclab.verify.studies import remark5_run
+    s = Scenario.load("paper").with_simulation(duration=3.0, integrator="rk4")
+    seeds = study_seeds(s)
+    calls = []
+    monkeypatch.setattr(remark5_run, "evaluate_in_batches",
+                        _fake_evaluate(calls, seeds[-1] if bad else None))
+    st = remark5_study(s, pieces=(Piece("k1", "increase"),), options=MetricOptions(t0=1.0),
+                       fine_check=False)
+    p = st.pieces[0]
+    assert st.runs["coarse"] == DEFAULT_POINTS           # the nominal k1 = 3 is the base run
+    assert sum(calls) == st.n_runs
+    assert np.all(p.n_seeds[p.reported()] == 3)          # the stated values have every seed
+    assert (p.n_seeds == 1).sum() > p.values.size // 2   # the others only the scenario's
+    assert st.contradictions() == []
+    v = p.verdict
+    best = p.values[v.best]
+    if bad:          # a seed saturates around the seed-0 minimum: the value fails, the best moves
+        assert v.failure == "saturated" and p.saturated.any() and not 4.45 < best < 4.75
+        assert p.boundary(v.best) is not None            # located on the saturation's edge
+    else:
+        assert v.failure == "error grows" and best == pytest.approx(4.6, rel=0.05)
+        assert p.located(v.best) <= 0.05 * (1 + 1e-9)
+
+
 def dataclasses_replace(obj, **kw):
     import dataclasses
     return dataclasses.replace(obj, **kw)
@@ -216,7 +288,7 @@ def dataclasses_replace(obj, **kw):
 
 @pytest.fixture(scope="module")
 def short_study(tmp_path_factory):
-    s = Scenario.load("paper").with_simulation(duration=3.0)
+    s = Scenario.load("paper").with_simulation(duration=3.0, integrator="rk4")
     out = tmp_path_factory.mktemp("remark5")
     return remark5_study(s, out=out, points=4, options=MetricOptions(t0=1.0)), out
 
@@ -226,14 +298,14 @@ def test_study_gives_a_verdict_per_piece_and_writes_files(short_study):
     assert [p.piece for p in st.pieces] == list(PIECES)
     assert all(p.verdict.kind in VERDICTS for p in st.pieces)
     assert sum(st.counts().values()) == 15
-    assert st.runs["coarse"] == 1 + 15 * 4 and st.n_runs == sum(st.runs.values())
+    assert st.runs["coarse"] == 1 + 15 * 3 and st.n_runs == sum(st.runs.values())
     assert st.seeds == study_seeds(Scenario.load("paper")) and len(st.seeds) == 3
     for p in st.pieces:
         assert p.coarse.sum() == 4
         x = p.values if p.piece.direction == "increase" else p.values[::-1]
         assert np.all(np.diff(x) > 0)                      # ordered along Remark 5
         assert np.isclose(p.values, p.nominal).any()       # the scenario's value is swept
-        assert np.all(p.n_seeds[p.ok] == 3)                # every valid value has every seed
+        assert np.all(p.n_seeds[p.reported()] == 3)        # every stated value has every seed
         if p.verdict.failure == "diverged":
             assert p.fine_check is not None and p.fine_check["dt"] == pytest.approx(1e-4)
     assert st.u_limit == pytest.approx(2 * st.nominal["max_u"])
@@ -263,19 +335,20 @@ def test_the_json_lets_a_reader_recheck_the_verdicts(short_study):
     data = json.loads((out / "remark5.json").read_text())
     assert data["seeds"] == list(st.seeds) and data["contradictions"] == []
     for p, d in zip(st.pieces, data["pieces"]):
-        # the seed-mean of the valid values, recomputed from the per-seed runs
-        means = {}
+        # the scenario seed's error of the valid values, recomputed from the per-seed runs
+        sweep = {}
         for pt in d["points"]:
             runs = pt["runs"]
-            if len(runs) == 3 and not any(r["diverged"] or r["saturated"] for r in runs):
-                means[pt["value"]] = np.mean([r["error"] for r in runs])
-        if d["best"] is not None and means:
-            assert min(means, key=means.get) == pytest.approx(d["best"]["value"], rel=1e-12)
+            if not any(r["diverged"] or r["saturated"] for r in runs):
+                sweep[pt["value"]] = [r["error"] for r in runs if r["seed"] == st.seeds[0]][0]
+        if d["best"] is not None and sweep:
+            assert min(sweep, key=sweep.get) == pytest.approx(d["best"]["value"], rel=1e-12)
+            assert d["best"]["n_seeds"] == 3 and d["best"]["sd"] is not None
         assert len(d["points"]) == p.values.size
 
 
 def test_study_rejects_bad_settings():
-    s = Scenario.load("paper").with_simulation(duration=3.0)
+    s = Scenario.load("paper").with_simulation(duration=3.0, integrator="rk4")
     with pytest.raises(ScenarioError, match="t0"):
         remark5_study(s)
     with pytest.raises(ScenarioError, match="points"):
@@ -294,7 +367,7 @@ def test_seeds_come_from_the_scenarios_disturbance_seed():
 
 
 def test_explicit_voltage_limit_marks_saturation():
-    s = Scenario.load("paper").with_simulation(duration=2.0)
+    s = Scenario.load("paper").with_simulation(duration=2.0, integrator="rk4")
     st = remark5_study(s, points=3, pieces=[Piece("k5", "increase")], u_limit=1.0,
                        options=MetricOptions(t0=1.0), fine_check=False, seeds=1, refine=False)
     p = st.pieces[0]
