@@ -320,7 +320,8 @@ def _vm(functions: Sequence[ca.Function]) -> CompiledLibrary:
 
 
 def compiled(functions: Sequence[ca.Function], *, tag: str, cflags: Sequence[str] = CFLAGS,
-             force_vm: bool = False) -> CompiledLibrary:
+             force_vm: bool = False, extra_source: str = "",
+             externals: Sequence[str] = ()) -> CompiledLibrary:
     """Compile ``functions`` into one cached shared library and load them back.
 
     Parameters
@@ -333,6 +334,13 @@ def compiled(functions: Sequence[ca.Function], *, tag: str, cflags: Sequence[str
         Compiler flags.
     force_vm
         Skip compilation and use CasADi's virtual machine.
+    extra_source
+        Hand-written C appended to the generated source (it may call the
+        generated functions by name); part of the cache key.
+    externals
+        Names of CasADi external functions defined in ``extra_source``, loaded
+        too.  In VM mode (no compiler, ``force_vm``) they are absent from the
+        result: check :attr:`CompiledLibrary.native`.
 
     Returns
     -------
@@ -359,6 +367,8 @@ def compiled(functions: Sequence[ca.Function], *, tag: str, cflags: Sequence[str
             gen.add(f)
         gen.generate(tmp + os.sep)
         source = Path(tmp, cname).read_text()
+    if extra_source:
+        source += "\n" + extra_source
     h = hashlib.sha256()
     for part in (source, cc, " ".join(cflags), ca.__version__):
         h.update(part.encode())
@@ -390,7 +400,8 @@ def compiled(functions: Sequence[ca.Function], *, tag: str, cflags: Sequence[str
         finally:
             own_src.unlink(missing_ok=True)
             partial.unlink(missing_ok=True)
-    loaded = {f.name(): ca.external(f.name(), str(lib)) for f in functions}
+    loaded = {name: ca.external(name, str(lib))
+              for name in [*(f.name() for f in functions), *externals]}
     return CompiledLibrary(loaded, lib, native=True, cached=cached, key=key, source=src,
                            compile_seconds=0.0 if cached else time.perf_counter() - t0,
                            repaired=repaired)

@@ -35,7 +35,7 @@ from .params import Gains, PhysicalParams, check_number
 from .schedule import Schedule
 
 __all__ = ["read_toml", "MAX_FILE_BYTES", "MAX_DEPTH", "MAX_SEED", "Initial", "Disturbance", "SimulationOptions", "ControllerOptions", "Scenario",
-           "BUILTIN_SCENARIOS"]
+           "BUILTIN_SCENARIOS", "INTEGRATORS", "BATCH_INTEGRATORS"]
 
 #: Built-in scenario names.
 BUILTIN_SCENARIOS = ("paper", "paper-noise-free")
@@ -50,7 +50,11 @@ MAX_SEED = 2**63 - 1
 MAX_STEPS = 2**53
 
 _SCENARIO_DIR = Path(__file__).parent / "scenarios"
-_INTEGRATORS = ("rk4", "cvodes")
+#: Values of ``simulation.integrator``: "auto" picks "adaptive" or "rk4" (:meth:`SimulationOptions.resolved`).
+INTEGRATORS = ("auto", "rk4", "adaptive", "cvodes")
+#: Integrator values under which the compiled RK4 batch runner may run a scenario.
+BATCH_INTEGRATORS = ("rk4", "auto")
+_INTEGRATORS = INTEGRATORS
 _DISCRETIZATIONS = ("continuous", "euler", "rk4")
 _CONTROLLER_KINDS = ("dsc", "backstepping")
 _ADAPTATIONS = ("sigma", "e-mod", "projection")
@@ -325,15 +329,20 @@ class SimulationOptions:
     generated C code does), with the plant integrated by RK4 under a
     zero-order hold of ``u``.
 
+    ``integrator``: ``"rk4"`` (compiled fixed-step RK4 at ``dt``), ``"adaptive"``
+    (compiled Dormand–Prince 5(4) with ``rtol`` / ``atol``, sampled on the ``dt``
+    grid by dense output), ``"cvodes"`` (CasADi's implicit BDF, for stiff gain
+    sets) or ``"auto"`` (default: :meth:`resolved`).
+
     Examples
     --------
-    >>> SimulationOptions().dt
-    0.001
+    >>> SimulationOptions().dt, SimulationOptions().integrator
+    (0.001, 'auto')
     """
 
     duration: float = 60.0
     dt: float = 0.001
-    integrator: str = "rk4"
+    integrator: str = "auto"
     discretization: str = "continuous"
     max_abs: float = 1e6
     rtol: float = 1e-10
@@ -345,16 +354,41 @@ class SimulationOptions:
                                                         getattr(self, name), positive=True))
         _check_choice("simulation.integrator", self.integrator, _INTEGRATORS)
         _check_choice("simulation.discretization", self.discretization, _DISCRETIZATIONS)
-        if self.discretization != "continuous" and self.integrator != "rk4":
+        if self.discretization != "continuous" and self.integrator not in ("rk4", "auto"):
             raise ScenarioError("simulation.discretization",
-                                'continuous with integrator = "cvodes" (a sampled-data '
-                                'controller needs the fixed-step rk4 integrator)',
+                                f'continuous with integrator = "{self.integrator}" (a sampled-'
+                                'data controller needs the fixed-step rk4 integrator)',
                                 self.discretization)
+        if self.rtol >= 1.0:
+            raise ScenarioError("simulation.rtol", "a relative tolerance below 1", self.rtol)
         if self.dt > self.duration:
             raise ScenarioError("simulation.dt", f"at most the duration {self.duration}", self.dt)
         if not self.duration / self.dt <= MAX_STEPS:   # the step count must be an exact integer
             raise ScenarioError("simulation.dt", f"a step giving at most 2**53 steps over the "
                                                  f"duration {self.duration:g} s", self.dt)
+
+    def resolved(self, *, noise: bool, controller_lib: bool = False) -> str:
+        """The integrator that runs: ``"auto"`` becomes ``"adaptive"`` or ``"rk4"``.
+
+        ``"auto"`` is ``"adaptive"`` when the disturbance is off (``noise`` false),
+        the controller is continuous and no controller library is used; else
+        ``"rk4"``: a disturbance held over every ``dt`` makes the right-hand side
+        jump at every sample, so the adaptive integrator would restart at each
+        one and take at least one full step per sample.  Other values are
+        returned as they are.
+
+        Examples
+        --------
+        >>> SimulationOptions().resolved(noise=False), SimulationOptions().resolved(noise=True)
+        ('adaptive', 'rk4')
+        >>> SimulationOptions(integrator="cvodes").resolved(noise=True)
+        'cvodes'
+        """
+        if self.integrator != "auto":
+            return self.integrator
+        if noise or controller_lib or self.discretization != "continuous":
+            return "rk4"
+        return "adaptive"
 
     @property
     def n_steps(self) -> int:

@@ -111,7 +111,21 @@ BAD = [
     ("k2-nan", _sub(r"^k2 = 3\.0$", "k2 = nan"), "gains.k2"),
     ("k2-inf", _sub(r"^k2 = 3\.0$", "k2 = inf"), "gains.k2"),
     ("kt1-minus-inf", _sub(r"^kt1 = 0\.2613$", "kt1 = -inf"), "physical.kt1"),
-    ("integrator", _sub(r'^integrator = "rk4"$', 'integrator = "euler"'), "simulation.integrator"),
+    ("integrator", _sub(r'^integrator = "auto"$', 'integrator = "euler"'), "simulation.integrator"),
+    ("integrator-dopri", _sub(r'^integrator = "auto"$', 'integrator = "dopri5"'),
+     "simulation.integrator"),
+    ("rtol-zero", _sub(r"^rtol = 1e-10$", "rtol = 0"), "simulation.rtol"),
+    ("rtol-negative", _sub(r"^rtol = 1e-10$", "rtol = -1e-8"), "simulation.rtol"),
+    ("rtol-nan", _sub(r"^rtol = 1e-10$", "rtol = nan"), "simulation.rtol"),
+    ("rtol-inf", _sub(r"^rtol = 1e-10$", "rtol = inf"), "simulation.rtol"),
+    ("rtol-one", _sub(r"^rtol = 1e-10$", "rtol = 1.0"), "simulation.rtol"),
+    ("atol-zero", _sub(r"^atol = 1e-12$", "atol = 0"), "simulation.atol"),
+    ("atol-negative", _sub(r"^atol = 1e-12$", "atol = -1e-12"), "simulation.atol"),
+    ("atol-nan", _sub(r"^atol = 1e-12$", "atol = nan"), "simulation.atol"),
+    ("atol-inf", _sub(r"^atol = 1e-12$", "atol = -inf"), "simulation.atol"),
+    ("adaptive-sampled", _sub(r'^integrator = "auto"$',
+                              'integrator = "adaptive"\ndiscretization = "euler"'),
+     "simulation.discretization"),
     ("dt-zero", _sub(r"^dt = 0\.001$", "dt = 0"), "simulation.dt"),
     ("disturbance-kind", _sub(r'^kind = "gaussian"$', 'kind = "uniform"'), "disturbance.kind"),
     ("variance-negative", _sub(r"^variance = 0\.5$", "variance = -0.5"), "disturbance.variance"),
@@ -296,3 +310,22 @@ def test_segment_count_is_capped():
     with pytest.raises(ScenarioError, match="reference.segments: expected at most"):
         Schedule.from_list(segs)
     assert len(Schedule.from_list(segs[:MAX_SEGMENTS]).segments) == MAX_SEGMENTS
+
+
+@pytest.mark.parametrize("integrator", ["auto", "rk4", "adaptive", "cvodes"])
+def test_every_integrator_name_loads(tmp_path, integrator):
+    s = Scenario.load(_edited(tmp_path, 'integrator = "auto"', f'integrator = "{integrator}"'))
+    assert s.simulation.integrator == integrator
+
+
+def test_paper_integrator_is_auto_and_resolves_by_noise():
+    from dsclab.design.scenario import BATCH_INTEGRATORS
+    opts = Scenario.paper().simulation
+    assert opts.integrator == "auto" and opts.integrator in BATCH_INTEGRATORS
+    assert opts.resolved(noise=True) == "rk4" and opts.resolved(noise=False) == "adaptive"
+    assert "adaptive" not in BATCH_INTEGRATORS and "cvodes" not in BATCH_INTEGRATORS
+    # a sampled-data controller runs under "auto" (it resolves to rk4), not under "adaptive"
+    euler = opts.__class__(integrator="auto", discretization="euler")
+    assert euler.resolved(noise=False) == "rk4"
+    with pytest.raises(ScenarioError, match=r"^simulation\.discretization:"):
+        opts.__class__(integrator="adaptive", discretization="euler")

@@ -74,7 +74,7 @@ def _number_fields(doc) -> list[tuple]:
 _VECTORS = {("initial", "robot"): 3, ("initial", "reference"): 3,
             ("initial", "wheel_velocity"): 2, ("initial", "current"): 2,
             ("initial", "ahat"): 4, ("controller", "nu"): 4, ("controller", "ahat_max"): 4}
-_CHOICES = {("disturbance", "kind"): "gaussian", ("simulation", "integrator"): "rk4",
+_CHOICES = {("disturbance", "kind"): "gaussian", ("simulation", "integrator"): "auto",
             ("simulation", "discretization"): "continuous", ("controller", "kind"): "dsc",
             ("controller", "adaptation"): "sigma"}
 _TABLES = ("physical", "gains", "initial", "disturbance", "simulation", "controller", "reference")

@@ -64,7 +64,7 @@ MAX_SECONDS = 3600.0
 #: (~6 µs), with cvodes (~1 ms per output step with the held disturbance on, which
 #: restarts it at every hold: ~0.8 ms measured on 2 cores), and one step of the batched
 #: runner of sweeps and studies.
-SECONDS_PER_STEP = {"rk4": 6e-6, "cvodes": 1e-3, "batch": 1e-6}
+SECONDS_PER_STEP = {"rk4": 6e-6, "adaptive": 6e-6, "cvodes": 1e-3, "batch": 1e-6}
 #: Rows of numbers a trace holds per sample: 18 closed-loop states, 17 outputs, the time
 #: and the two disturbance torques (:func:`dsclab.verify.sim.simulation.simulate`).
 TRACE_ROWS = N_X + N_Y + 3
@@ -347,9 +347,11 @@ def check_trace(scenario) -> int:
     check_memory((steps + 1.0) * TRACE_ROWS * 8, field=STEP_FIELD, what="a trace",
                  detail=f"{steps + 1:.3g} samples x {TRACE_ROWS} rows x 8 B")
     _check_noise(scenario, 1)
-    cost = SECONDS_PER_STEP.get(opts.integrator, SECONDS_PER_STEP["rk4"])
+    dist = scenario.disturbance
+    name = opts.resolved(noise=dist.kind != "none" and dist.variance != 0.0)
+    cost = SECONDS_PER_STEP.get(name, SECONDS_PER_STEP["rk4"])
     check_seconds(steps * cost, field=STEP_FIELD,
-                  detail=f"{steps:.3g} steps x {cost:g} s with {opts.integrator}")
+                  detail=f"{steps:.3g} steps x {cost:g} s with {name}")
     return steps
 
 

@@ -1,4 +1,8 @@
-"""Closed-loop simulation of a scenario: compiled RK4 (default) or CasADi's cvodes (:mod:`.cvodes`).
+"""Closed-loop simulation of a scenario: compiled RK4, compiled DOPRI5 (:mod:`.adaptive`) or cvodes.
+
+``simulation.integrator = "auto"`` (the default) runs the adaptive integrator
+when the disturbance is off and RK4 otherwise
+(:meth:`~dsclab.design.scenario.SimulationOptions.resolved`).
 
 Examples
 --------
@@ -19,13 +23,17 @@ import numpy as np
 from ...design.functions import N_X, X_LAYOUT, Y_LAYOUT
 from ...design.initial import initial_state
 from ...design.scenario import Scenario
+from ...design.errors import ScenarioError
+from .adaptive import HINT as ADAPTIVE_HINT
+from .adaptive import AdaptiveFailure, adaptive_chunks, adaptive_for
 from .cvodes import HINT as CVODES_HINT
 from .cvodes import SolverFailure, compiled_rhs, cvodes_chunks
 from .errors import DivergenceError, IntegratorError
 from .rollout import DEFAULT_CHUNK, Rollout
 from .trace import Trace
 
-__all__ = ["simulate", "initial_state", "parameter_vector", "X_NAMES", "Y_NAMES", "HINTS"]
+__all__ = ["simulate", "initial_state", "parameter_vector", "resolve_integrator", "X_NAMES",
+           "Y_NAMES", "HINTS", "FAILURE_HINTS"]
 
 _X_LABELS = ["x", "y", "theta", "v1", "v2", "ia1", "ia2", "x_r", "y_r", "theta_r",
              "x2f1", "x2f2", "x3f1", "x3f2", "ahat1", "ahat2", "ahat3", "ahat4"]
@@ -51,7 +59,11 @@ HINTS = {
     "rk4": f"try --integrator cvodes, a smaller --dt, or {_GENTLER}",
     "cvodes": (f"try tighter simulation.rtol / simulation.atol, --integrator rk4 with a "
                f"smaller --dt, or {_GENTLER}"),
+    "adaptive": (f"try tighter simulation.rtol / simulation.atol, --integrator cvodes, "
+                 f"--integrator rk4 with a smaller --dt, or {_GENTLER}"),
 }
+#: What to try after an integrator failure, by integrator.
+FAILURE_HINTS = {"cvodes": CVODES_HINT, "adaptive": ADAPTIVE_HINT}
 
 
 def parameter_vector(scenario: Scenario) -> np.ndarray:
@@ -98,6 +110,30 @@ def _progress(enabled: bool, total: float, desc: str):
                            "[{elapsed}<{remaining}]")
 
 
+def resolve_integrator(scenario: Scenario, *, controller_lib: bool = False,
+                       native: bool = True) -> str:
+    """The integrator :func:`simulate` runs for ``scenario``: ``"auto"`` resolved.
+
+    ``"auto"`` is :meth:`~dsclab.design.scenario.SimulationOptions.resolved` with
+    the scenario's disturbance, except that it stays ``"rk4"`` when the compiled
+    adaptive driver is not available (``native`` false: no C compiler or
+    ``force_vm``).
+
+    Examples
+    --------
+    >>> resolve_integrator(Scenario.load('paper-noise-free')), resolve_integrator(Scenario.paper())
+    ('adaptive', 'rk4')
+    >>> resolve_integrator(Scenario.load('paper-noise-free'), native=False)
+    'rk4'
+    """
+    dist = scenario.disturbance
+    noise = dist.kind != "none" and dist.variance != 0.0
+    name = scenario.simulation.resolved(noise=noise, controller_lib=controller_lib)
+    if name == "adaptive" and scenario.simulation.integrator == "auto" and not native:
+        return "rk4"
+    return name
+
+
 def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = False,
              chunk: int = DEFAULT_CHUNK, controller_lib: str | None = None) -> Trace:
     """Run the closed loop of ``scenario`` and return its :class:`Trace`.
@@ -109,10 +145,11 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     progress
         Show a progress bar on stderr.
     force_vm
-        Use CasADi's virtual machine instead of compiled C.
+        Use CasADi's virtual machine instead of compiled C (``"auto"`` then
+        resolves to ``"rk4"``; ``"adaptive"`` exists only as compiled C).
     chunk
-        RK4 steps per compiled call, or cvodes segments per call (divergence is
-        checked and progress shown after each call).
+        RK4 steps or adaptive output samples per compiled call, or cvodes
+        segments per call (divergence is checked and progress shown after each call).
     controller_lib
         Path of a shared library written by ``dsclab codegen``: run its
         compiled ``dsc_controller_step`` (through ``casadi.external``) as a
@@ -120,15 +157,27 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
         sample period when compiled in, must match the scenario
         (:class:`~dsclab.design.errors.ScenarioError` otherwise).
 
+    Returns
+    -------
+    Trace
+        On the ``dt`` grid whatever the integrator; ``meta["integrator"]`` is the
+        integrator that ran (``"auto"`` resolved, the request in
+        ``meta["integrator_requested"]``); the adaptive integrator adds
+        ``meta["step_statistics"]`` (accepted and rejected steps, right-hand-side
+        evaluations, hard stops, rtol, atol).
+
     Raises
     ------
     DivergenceError
         When a signal becomes non-finite or exceeds ``simulation.max_abs``;
         it carries the time, the signal and the partial trace up to there.
     IntegratorError
-        When cvodes itself fails (:mod:`dsclab.verify.sim.cvodes`); it carries
-        the time, the step size and the solver's message, and the partial trace
-        up to the last good sample.  Never reported as a divergence.
+        When cvodes or the adaptive integrator itself fails (a step-size
+        collapse, an exhausted step budget); it carries the time, the step size
+        and the solver's message, and the partial trace up to the last good
+        sample.  Never reported as a divergence.
+    ScenarioError
+        For ``integrator = "adaptive"`` without a C compiler (or with ``force_vm``).
     """
     from .budget import check_trace
     check_trace(scenario)  # BudgetError before any array: see dsclab.verify.sim.budget
@@ -141,37 +190,60 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     X = np.empty((N_X, n + 1))
     Y = np.empty((len(Y_NAMES), n + 1))
     X[:, 0] = initial_state(scenario)
-    meta = {"scenario": scenario.name, "integrator": opts.integrator, "dt": dt,
-            "discretization": opts.discretization, "controller": scenario.controller.kind,
-            "adaptation": scenario.controller.adaptation,
-            "duration": opts.duration, "noise": scenario.disturbance.kind != "none",
-            "seed": scenario.disturbance.seed}
     t0 = time.perf_counter()
     if controller_lib is not None:
         from .controller_lib import load_controller_library
         lib = load_controller_library(controller_lib)
         lib.check_scenario(scenario)
+    integ = None
+    integrator = resolve_integrator(scenario, controller_lib=controller_lib is not None)
+    if integrator == "adaptive":
+        integ = adaptive_for(scenario, chunk=chunk, force_vm=force_vm)
+        if not integ.native:
+            if opts.integrator != "auto":
+                raise ScenarioError("simulation.integrator", '"rk4", "cvodes" or "auto" without '
+                                    "a C compiler (the adaptive integrator exists only as "
+                                    "compiled C)", opts.integrator)
+            integ, integrator = None, "rk4"
+    meta = {"scenario": scenario.name, "integrator": integrator,
+            "integrator_requested": opts.integrator, "dt": dt,
+            "discretization": opts.discretization, "controller": scenario.controller.kind,
+            "adaptation": scenario.controller.adaptation,
+            "duration": opts.duration, "noise": scenario.disturbance.kind != "none",
+            "seed": scenario.disturbance.seed}
+    if controller_lib is not None:
         meta["controller_lib"] = str(controller_lib)
-    # cvodes uses the compiled outputs function of the same build (cached on disk)
-    roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm,
-                         discretization=opts.discretization, controller_lib=controller_lib,
-                         controller=scenario.controller)
-    rk4 = opts.integrator == "rk4"
-    native = (roll.binary.native or controller_lib is not None) if rk4 else \
-        compiled_rhs(scenario, force_vm=force_vm)[1]  # cvodes: its right-hand side is C
-    meta.update(native=native, compile_seconds=roll.binary.compile_seconds)
-    if rk4:
-        runner = _rk4_chunks(roll, p, dt, t, tau_d, X, Y)
+    stats: dict = {}
+    if integ is not None:
+        binary = integ.binary
+        native = binary.native
+
+        def outputs(tk, xk, pk):
+            return integ.outputs_fn(tk, xk, pk, ca.DM.zeros(2))
+        runner = adaptive_chunks(integ, p, t, tau_d, X, Y, rtol=opts.rtol, atol=opts.atol,
+                                 stats=stats)
     else:
-        runner = cvodes_chunks(scenario, p, t, X, chunk=chunk, force_vm=force_vm)
-        mapped: dict[int, ca.Function] = {}
-    outputs = roll.outputs_fn
+        # cvodes uses the compiled outputs function of the same build (cached on disk)
+        roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm,
+                             discretization=opts.discretization, controller_lib=controller_lib,
+                             controller=scenario.controller)
+        binary, outputs = roll.binary, roll.outputs_fn
+        if integrator == "rk4":
+            native = roll.binary.native or controller_lib is not None
+            runner = _rk4_chunks(roll, p, dt, t, tau_d, X, Y)
+        else:
+            native = compiled_rhs(scenario, force_vm=force_vm)[1]  # its right-hand side is C
+            runner = cvodes_chunks(scenario, p, t, X, chunk=chunk, force_vm=force_vm)
+    meta.update(native=native, compile_seconds=binary.compile_seconds)
+    fills_y = integrator in ("rk4", "adaptive")   # the chunk functions return Y themselves
+    mapped: dict[int, ca.Function] = {}
 
     def diverged(k: int, name: str, value: float) -> DivergenceError:
         meta["diverged"] = {"time": float(t[k]), "signal": name, "value": value}
+        _add_stats(meta, stats, opts)
         partial = _to_trace(t[:k], X[:, :k], Y[:, :k], tau_d[:, :k], meta)
         return DivergenceError(time=float(t[k]), signal=name, value=value,
-                               bound=opts.max_abs, hint=HINTS[opts.integrator],
+                               bound=opts.max_abs, hint=HINTS[integrator],
                                partial=partial)
 
     def outputs_at(start: int, stop: int) -> None:
@@ -188,20 +260,21 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
             raise diverged(start + j + (1 if name in X_NAMES else 0), name, value)
 
     t_run = time.perf_counter()
-    bar = _progress(progress, opts.duration, f"simulate {scenario.name} ({opts.integrator})")
+    bar = _progress(progress, opts.duration, f"simulate {scenario.name} ({integrator})")
     try:
         done = 0
         for start, stop in runner:
-            if not rk4:
+            if not fills_y:
                 outputs_at(start, stop)
             check(start, stop)
             done = stop
             if bar is not None:
                 bar.update(round((stop - start) * dt, 6))
-    except SolverFailure as exc:
+    except (SolverFailure, AdaptiveFailure) as exc:
         good = min(exc.good, n + 1)
         if good - 1 > done:  # samples of the failing block that the solver still got right
-            outputs_at(done, good - 1)
+            if not fills_y:
+                outputs_at(done, good - 1)
             check(done, good - 1)
         if good > 0:
             Y[:, good - 1] = np.asarray(outputs(t[good - 1], X[:, good - 1], p)).ravel()
@@ -210,8 +283,9 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
                 raise diverged(good - 1, bad[1], bad[2]) from None
         meta["integrator_failed"] = {"time": exc.time, "step": exc.step,
                                      "message": exc.message}
-        raise IntegratorError(time=exc.time, integrator=opts.integrator, step=exc.step,
-                              solver_message=exc.message, hint=CVODES_HINT,
+        _add_stats(meta, stats, opts)
+        raise IntegratorError(time=exc.time, integrator=integrator, step=exc.step,
+                              solver_message=exc.message, hint=FAILURE_HINTS[integrator],
                               partial=_to_trace(t[:good], X[:, :good], Y[:, :good],
                                                 tau_d[:, :good], meta)) from None
     finally:
@@ -223,7 +297,14 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
         raise diverged(n, bad[1], bad[2])
     meta["run_seconds"] = time.perf_counter() - t_run
     meta["setup_seconds"] = t_run - t0
+    _add_stats(meta, stats, opts)
     return _to_trace(t, X, Y, tau_d, meta)
+
+
+def _add_stats(meta: dict, stats: dict, opts) -> None:
+    """The adaptive integrator's step statistics (none for the other integrators)."""
+    if stats:
+        meta["step_statistics"] = {**stats, "rtol": opts.rtol, "atol": opts.atol}
 
 
 def _rk4_chunks(roll: Rollout, p, dt, t, tau_d, X, Y):

@@ -160,7 +160,7 @@ class Trace:
         out["final_ahat"] = [float(v) for v in self.ahat[:, -1]]
         for key in ("scenario", "integrator", "dt", "noise", "seed", "native", "compile_seconds",
                     "run_seconds", "duration", "discretization", "controller_lib", "controller",
-                    "adaptation"):
+                    "adaptation", "integrator_requested", "step_statistics"):
             if key in self.meta:
                 out[key] = self.meta[key]
         return out

@@ -20,14 +20,18 @@ def test_simulate_writes_trace_summary_and_figures(tmp_path, capsys):
     with np.load(out / "trace.npz") as data:
         assert {"t", *SIGNALS} <= set(data.files)
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["integrator"] == "rk4" and summary["dt"] == 0.001
+    # noise off: "auto" resolves to the adaptive integrator, and the summary says both
+    assert summary["integrator"] == "adaptive" and summary["dt"] == 0.001
+    assert summary["integrator_requested"] == "auto"
+    assert summary["step_statistics"]["steps"] > 0
     assert {"S11", "S12", "Sbar13", "max_abs_u", "final_ahat", "run_seconds"} <= set(summary)
     assert "wrote" in capsys.readouterr().out
 
 
 def test_divergence_exit_1_and_no_nan_trace(tmp_path, capsys):
     out = tmp_path / "div"
-    code = main(["simulate", "--noise", "off", "--dt", "0.03", "--duration", "3",
+    code = main(["simulate", "--noise", "off", "--integrator", "rk4", "--dt", "0.03",
+                 "--duration", "3",
                  "--out", str(out), "--progress", "off"])
     assert code == 1
     err = capsys.readouterr().err

@@ -9,7 +9,7 @@ from dsclab.verify.sim.simulation import initial_state, simulate
 
 @pytest.fixture(scope="module")
 def paper_run():
-    return simulate(Scenario.load("paper-noise-free"))
+    return simulate(Scenario.load("paper-noise-free").with_simulation(integrator="rk4"))
 
 
 def _S1_at(trace, times):
@@ -22,7 +22,8 @@ CHECK_TIMES = [5.0, 10.0, 30.0, 60.0]
 @pytest.mark.slow
 def test_rk4_converges_in_dt(paper_run):
     """RK4 at 1 ms agrees with 0.25 ms: S1 at 5, 10, 30, 60 s within 1e-5 (issue target)."""
-    fine = simulate(Scenario.load("paper-noise-free").with_simulation(dt=0.00025))
+    fine = simulate(Scenario.load("paper-noise-free").with_simulation(integrator="rk4",
+                                                                        dt=0.00025))
     np.testing.assert_allclose(_S1_at(paper_run, CHECK_TIMES), _S1_at(fine, CHECK_TIMES),
                                rtol=0, atol=1e-5)
 
@@ -83,7 +84,8 @@ def test_noise_changes_the_run_and_seed_reproduces_it():
 
 def test_divergence_is_detected_and_reported():
     """A far too large step makes RK4 blow up: reported with time and signal, no NaN trace."""
-    s = Scenario.load("paper-noise-free").with_simulation(dt=0.03, duration=5.0)
+    s = Scenario.load("paper-noise-free").with_simulation(integrator="rk4", dt=0.03,
+                                                          duration=5.0)
     with pytest.raises(DivergenceError) as info:
         simulate(s)
     err = info.value
@@ -104,7 +106,7 @@ def test_divergence_bound_is_configurable():
 
 def test_virtual_machine_matches_compiled_code():
     """CasADi's VM and the compiled C give the same rollout (same operations, same order)."""
-    s = Scenario.load("paper-noise-free").with_simulation(duration=0.3)
+    s = Scenario.load("paper-noise-free").with_simulation(integrator="rk4", duration=0.3)
     a = simulate(s)
     b = simulate(s, force_vm=True, chunk=100)
     assert a.meta["native"] and not b.meta["native"]

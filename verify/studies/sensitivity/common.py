@@ -18,7 +18,7 @@ from typing import Sequence
 
 from ....design.errors import ScenarioError
 from ....design.params import Gains, PhysicalParams
-from ....design.scenario import Scenario
+from ....design.scenario import BATCH_INTEGRATORS, Scenario
 from ...sim.batch import BatchRunner
 from ...sim.budget import check_window
 from ...sim.metrics import MetricOptions
@@ -41,12 +41,12 @@ def check_batchable(scenario: Scenario) -> Scenario:
     >>> check_batchable(s.with_simulation(integrator='cvodes'))
     Traceback (most recent call last):
     ...
-    dsclab.design.errors.ScenarioError: simulation: expected integrator = 'rk4' and discretization = 'continuous' (the batched runner), got 'cvodes, continuous'
+    dsclab.design.errors.ScenarioError: simulation: expected integrator = 'rk4' or 'auto' and discretization = 'continuous' (the batched runner), got 'cvodes, continuous'
     """
     opts = scenario.simulation
-    if opts.integrator != "rk4" or opts.discretization != "continuous":
-        raise ScenarioError("simulation", "integrator = 'rk4' and discretization = 'continuous' "
-                                          "(the batched runner)",
+    if opts.integrator not in BATCH_INTEGRATORS or opts.discretization != "continuous":
+        raise ScenarioError("simulation", "integrator = 'rk4' or 'auto' and discretization = "
+                                          "'continuous' (the batched runner)",
                             f"{opts.integrator}, {opts.discretization}")
     return scenario
 

@@ -36,7 +36,7 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from ....design.compile import process_alive
-from ....design.scenario import Scenario
+from ....design.scenario import BATCH_INTEGRATORS, Scenario
 from ...sim.budget import check_study, check_window
 from ...sim.metrics import METRICS, MetricOptions
 from .plots import plot_sweep
@@ -125,8 +125,8 @@ def check_scheduler_address(address: str) -> str:
 
 def _check_batchable(scenario: Scenario) -> None:
     opts = scenario.simulation
-    if opts.integrator != "rk4" or opts.discretization != "continuous":
-        raise SweepError("--scenario", "simulation.integrator = 'rk4' and discretization = "
+    if opts.integrator not in BATCH_INTEGRATORS or opts.discretization != "continuous":
+        raise SweepError("--scenario", "simulation.integrator = 'rk4' or 'auto' and discretization = "
                          "'continuous' (the batched runs use the fixed-step compiled rollout)",
                          f"{opts.integrator}, {opts.discretization}")
 
