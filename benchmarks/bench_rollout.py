@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Benchmark: dsclab's compiled RK4 rollout against python-control + LSODA at matched accuracy.
+"""Benchmark: dsclab's compiled RK4 and adaptive rollouts against python-control and scipy at matched accuracy.
 
 Everything runs in one process:
 
@@ -11,6 +11,13 @@ Everything runs in one process:
 3. dsclab: the median wall time of warm ``simulate`` runs at dt = 1 ms, and its
    final-state error against the reference; also the whole run as the single CasADi
    Function ``Rollout.build(schedule).full(60)`` called directly;
+3c. the adaptive integrators (``bench_adaptive.adaptive_section``): warm
+   ``simulate()`` with the default integrator ("auto" = compiled DOP853 here) and
+   with DOP853 / DOPRI5 at their RK4-matched tolerances on the 1 ms output grid, and
+   the final-state-only drivers through a FunctionBuffer, against
+   ``scipy.integrate.solve_ivp`` (LSODA, DOP853) on the same compiled right-hand
+   side through a FunctionBuffer, each on a tolerance ladder, matched at a
+   final-state error <= 1e-8, final state only and with the 1 ms ``t_eval`` grid;
 4. python-control: the same closed loop (``closed_loop_function``, evaluated in
    CasADi's virtual machine from Python) wrapped in ``control.nlsys`` and run with
    ``control.input_output_response(..., solve_ivp_method='LSODA')``; LSODA's
@@ -66,11 +73,15 @@ import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 from scipy.integrate import solve_ivp  # noqa: E402
 
-from dsclab.design.functions import N_X, X_LAYOUT, closed_loop_function  # noqa: E402
+from dsclab.design.functions import N_X, closed_loop_function  # noqa: E402
 from dsclab.design.scenario import Scenario  # noqa: E402
 from dsclab.verify.sim.rollout import Rollout  # noqa: E402
 from dsclab.verify.sim.simulation import (X_NAMES, initial_state, parameter_vector,  # noqa: E402
                                     simulate)
+
+# the helpers and section 3c live in bench_adaptive.py (beside this script)
+from bench_adaptive import (adaptive_section, final_error, fmt_s, say, strip,  # noqa: E402
+                            timed, trace_states)
 
 DURATION = 60.0
 DT = 1e-3
@@ -80,53 +91,6 @@ RTOL_OVER_ATOL = 1e3
 LADDER_ATOL = [10.0 ** -k for k in range(6, 17)]  # 1e-6 ... 1e-16 (rtol 1e-3 ... 1e-13)
 SPEEDUP_TARGET = 20.0
 WARM_TARGET_S = 0.03
-
-
-# ----------------------------------------------------------------------------- helpers
-def say(*parts):
-    print(*parts, flush=True)
-
-
-def trace_states(tr) -> np.ndarray:
-    """The closed-loop state X (18 × N, X_LAYOUT order) reassembled from a Trace."""
-    X = np.empty((N_X, tr.t.size))
-    L = X_LAYOUT
-    X[L["x1"]] = tr.x1
-    X[L["x2"]] = tr.x2
-    X[L["x3"]] = tr.x3
-    X[L["xr"]] = tr.ref[0:3]
-    X[L["x2f"]] = tr.x2f
-    X[L["x3f"]] = tr.x3f
-    X[L["ahat"]] = tr.ahat
-    return X
-
-
-def final_error(x: np.ndarray, ref: np.ndarray) -> dict:
-    """Max-abs final-state error, its normwise relative version, and the worst component."""
-    diff = np.abs(np.asarray(x, dtype=float) - ref)
-    i = int(np.argmax(diff))
-    return {"abs": float(diff.max()), "rel": float(diff.max() / np.abs(ref).max()),
-            "worst": X_NAMES[i]}
-
-
-def timed(fn, reps: int) -> dict:
-    """Call fn() reps times; wall times by time.perf_counter; the last result is kept."""
-    times, out = [], None
-    for _ in range(reps):
-        gc.collect()
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return {"median": statistics.median(times), "min": min(times), "max": max(times),
-            "reps": reps, "times": times, "result": out}
-
-
-def fmt_s(x: float) -> str:
-    return f"{x:.4f}" if x < 10 else f"{x:.2f}"
-
-
-def strip(d: dict) -> dict:
-    return {k: v for k, v in d.items() if k != "result"}
 
 
 # ----------------------------------------------------------------------------- main
@@ -146,7 +110,7 @@ def main() -> int:
     say(f"mode: {report['mode']}" + (" (fresh compiled-library cache)" if ARGS.cold_cache else ""))
 
     base = Scenario.load("paper-noise-free")
-    s_1ms = base.with_simulation(dt=DT, duration=DURATION)
+    s_1ms = base.with_simulation(dt=DT, duration=DURATION, integrator="rk4")
     schedule = base.reference
     p = parameter_vector(base)
     x0 = initial_state(base)
@@ -173,11 +137,11 @@ def main() -> int:
 
     # -- 2. reference
     t0 = time.perf_counter()
-    tr_ref = simulate(base.with_simulation(dt=DT_REF, duration=DURATION))
+    tr_ref = simulate(base.with_simulation(dt=DT_REF, duration=DURATION, integrator="rk4"))
     ref_s = time.perf_counter() - t0
     X_ref_traj = trace_states(tr_ref)
     X_ref = X_ref_traj[:, -1]
-    tr_half = simulate(base.with_simulation(dt=DT_HALF, duration=DURATION))
+    tr_half = simulate(base.with_simulation(dt=DT_HALF, duration=DURATION, integrator="rk4"))
     e_half = final_error(trace_states(tr_half)[:, -1], X_ref)
     say()
     say(f"[reference] RK4 at dt = 0.25 ms: {tr_ref.t.size - 1} steps, {ref_s:.3f} s, "
@@ -260,6 +224,9 @@ def main() -> int:
         f"{full_build_s:.3f} s): median {t_plain['median']:.4f} s per run with a plain call "
         f"F(X0, q, E) + conversion to NumPy, {t_buf['median']:.4f} s through a FunctionBuffer; "
         f"final state differs from simulate() by {full_vs_sim:.1e}")
+
+    # -- 3c. the adaptive integrator and scipy's solve_ivp on the same compiled RHS
+    adaptive_section(report, base, X_ref, X_ref_traj, warm["median"], quick=quick)
 
     # -- 4. python-control
     say()
@@ -518,7 +485,7 @@ def main() -> int:
         t0 = time.perf_counter()
         pc_trace = simulate_with_control(scen, rtol=1e-10, atol=1e-12, method="LSODA")
         pc_times.append(time.perf_counter() - t0)
-    sim_tr = simulate(scen)
+    sim_tr = simulate(scen.with_simulation(integrator="rk4"))
     k = np.searchsorted(sim_tr.t, pc_trace.t)
     dS1 = float(np.max(np.abs(pc_trace.S1 - sim_tr.S1[:, k])))
     pc_med = statistics.median(pc_times)

@@ -1,4 +1,4 @@
-"""Closed-loop simulation of a scenario: compiled RK4, compiled DOPRI5 (:mod:`.adaptive`) or cvodes.
+"""Closed-loop simulation of a scenario: compiled RK4, compiled DOP853 (:mod:`.adaptive`) or cvodes.
 
 ``simulation.integrator = "auto"`` (the default) runs the adaptive integrator
 when the disturbance is off and RK4 otherwise
