@@ -48,11 +48,12 @@ from pathlib import Path
 from typing import Callable
 
 from ..design.outdir import prepare_output_dir
-from ..design.scenario import Scenario
+from ..design.scenario import BATCH_INTEGRATORS, Scenario
 from .run import RunResult, run_simulation, write_json
 
-__all__ = ["PaperContext", "PaperResult", "PAPER_STEPS", "run_paper", "paper_sweep_step",
-           "paper_remark5_step", "paper_report_step", "machine_description", "timing_table"]
+__all__ = ["PaperContext", "PaperResult", "PAPER_STEPS", "PAPER_DEPENDS", "run_paper",
+           "paper_sweep_step", "paper_remark5_step", "paper_report_step", "machine_description",
+           "timing_table", "schedule", "default_jobs"]
 
 
 @dataclass
@@ -65,6 +66,8 @@ class PaperContext:
     runs: dict[str, RunResult] = field(default_factory=dict)
     files: dict[str, Path] = field(default_factory=dict)
     lines: list[str] = field(default_factory=list)
+    #: the check step's results as records (what the report shows), None before it ran
+    check_records: list[dict] | None = None
 
 
 def _step_simulate(ctx: PaperContext) -> None:
@@ -120,8 +123,10 @@ def _step_compare(ctx: PaperContext) -> None:
 
 
 def _step_check(ctx: PaperContext) -> None:
+    from .studies.check_cache import record_of_result
     from .studies.checks import run_checks
     report = run_checks()
+    ctx.check_records = [record_of_result(r) for r in report.results]
     (ctx.out / "checks.txt").write_text(report.to_table() + "\n", encoding="utf-8")
     (ctx.out / "checks.json").write_text(report.to_json() + "\n", encoding="utf-8")
     ctx.files["checks.txt"] = ctx.out / "checks.txt"
@@ -177,8 +182,8 @@ def paper_sweep_step(ctx: PaperContext, *, points: int = 5, factor: float = 2.0)
     scenario = ctx.scenario.with_controller(kind="dsc")
     ctx.lines.append("")
     opts = scenario.simulation
-    if opts.integrator != "rk4" or opts.discretization != "continuous":
-        ctx.lines.append("# gain sweep skipped: it needs simulation.integrator = 'rk4' and "
+    if opts.integrator not in BATCH_INTEGRATORS or opts.discretization != "continuous":
+        ctx.lines.append("# gain sweep skipped: it needs simulation.integrator = 'rk4' or 'auto' and "
                          "discretization = 'continuous'")
         return
     vary = [f"{name}=log:{v / factor!r}:{v * factor!r}:{points}"
@@ -233,11 +238,36 @@ def paper_report_step(ctx: PaperContext) -> None:
     line to ``ctx.lines``.
     """
     from .report.build import build_report
-    result = build_report(ctx.scenario, ctx.out, progress=ctx.progress, force=True)
+    result = build_report(ctx.scenario, ctx.out, progress=ctx.progress, force=True,
+                          traces=_report_traces(ctx),
+                          checks=getattr(ctx, "check_records", None))
     ctx.files.update({p.name: p for p in result.files.values()})
     ctx.lines.append("")
     ctx.lines.append(f"# the derivation report ({result.seconds:.1f} s): "
                      + ", ".join(p.name for p in result.files.values()))
+
+
+def _report_traces(ctx: PaperContext) -> dict[str, Path]:
+    """The runs of the simulate step that are exactly the report's own runs (``trace.npz``).
+
+    The report simulates ``scenario`` with the DSC controller and with backstepping,
+    with the scenario's own disturbance; the main job's ``noise`` (or ``noise-free``)
+    and ``backstepping`` runs are those when the scenario's disturbance is on (off).
+    """
+    dsc = ctx.scenario.with_controller(kind="dsc")
+    base = ctx.scenario.with_controller(kind="dsc")
+    made = {"noise": base.with_noise(True), "noise-free": base.with_noise(False),
+            "backstepping": base.with_noise(True).with_controller(kind="backstepping")}
+    wanted = {"dsc": dsc, "backstepping": dsc.with_controller(kind="backstepping")}
+    out = {}
+    runs, files = getattr(ctx, "runs", {}), getattr(ctx, "files", {})
+    for key, scen in wanted.items():
+        for run_key, made_scen in made.items():
+            trace_file = files.get(f"{run_key}/trace")
+            if made_scen == scen and run_key in runs and trace_file is not None:
+                out[key] = trace_file
+                break
+    return out
 
 
 #: The main job, in order: (name, step).  Each step reads and extends the context.
@@ -300,8 +330,11 @@ class PaperResult:
         return "\n".join(self.lines)
 
 
-def timing_table(steps: list[tuple[str, float]], total: float) -> list[str]:
+def timing_table(steps: list[tuple[str, float]], total: float, *, jobs: int = 1) -> list[str]:
     r"""The per-step timing lines printed at the end of the job.
+
+    ``total`` is the wall time of the whole job; with ``jobs`` > 1 processes the
+    steps overlap, so the table also gives their sum (the percentages are of it).
 
     Examples
     --------
@@ -310,15 +343,237 @@ def timing_table(steps: list[tuple[str, float]], total: float) -> list[str]:
       simulate                                                 1.2 s    4 %
       check                                                   30.0 s   95 %
       total                                                   31.5 s
+    >>> print("\n".join(timing_table([("simulate", 1.25), ("check", 30.0)], 30.5, jobs=2)))
+    # time per step (2 processes: steps overlap)
+      simulate                                                 1.2 s    4 %
+      check                                                   30.0 s   96 %
+      sum of the steps                                        31.2 s
+      total (wall time)                                       30.5 s
     """
-    lines = ["# time per step"]
+    if jobs == 1:
+        lines = ["# time per step"]
+        for name, sec in steps:
+            lines.append(f"  {name:<54}{sec:>6.1f} s {100 * sec / total if total else 0:>4.0f} %")
+        lines.append(f"  {'total':<54}{total:>6.1f} s")
+        return lines
+    busy = sum(sec for _, sec in steps)
+    lines = [f"# time per step ({jobs} processes: steps overlap)"]
     for name, sec in steps:
-        lines.append(f"  {name:<54}{sec:>6.1f} s {100 * sec / total if total else 0:>4.0f} %")
-    lines.append(f"  {'total':<54}{total:>6.1f} s")
+        lines.append(f"  {name:<54}{sec:>6.1f} s {100 * sec / busy if busy else 0:>4.0f} %")
+    lines.append(f"  {'sum of the steps':<54}{busy:>6.1f} s")
+    lines.append(f"  {'total (wall time)':<54}{total:>6.1f} s")
     return lines
 
 
-def run_paper(scenario: Scenario, out: str | Path, *, progress: bool = False) -> PaperResult:
+#: What each step needs from the steps before it (by name); a step not named needs nothing.
+#: The report embeds every study's outputs, so it comes last.
+PAPER_DEPENDS: dict[str, tuple[str, ...]] = {
+    "compare with the digitized paper curves": ("simulate",),
+    "linearize at the reached point and the σ-equilibrium": ("simulate",),
+    "derivation report (notebook + HTML)": tuple(
+        name for name, _ in PAPER_STEPS if name != "derivation report (notebook + HTML)"),
+}
+#: Rough warm seconds of each step, to start the long ones first (only the order matters).
+_COST = {"Remark 5 by simulation (one-gain sweeps)": 100.0,
+         "measure Remark 3 (complexity)": 20.0, "simulate": 12.0,
+         "Remark 6 adaptation study (600 s)": 15.0,
+         "one-at-a-time gain sweep (85 runs)": 14.0,
+         "linearize at the reached point and the σ-equilibrium": 10.0,
+         "local sensitivity of every metric to every gain (AD)": 7.0}
+#: Steps run in the main process (the report starts a kernel of its own: a Ctrl-C must
+#: reach it there).
+_IN_PARENT = ("derivation report (notebook + HTML)",)
+
+
+def schedule(steps: list[tuple[str, Callable]] | None = None,
+             depends: dict[str, tuple[str, ...]] | None = None) -> list[list[str]]:
+    """The steps in waves: each wave needs only the waves before it (long steps first).
+
+    Examples
+    --------
+    >>> waves = schedule()
+    >>> waves[0][:2], waves[-1]
+    (['Remark 5 by simulation (one-gain sweeps)', 'measure Remark 3 (complexity)'], \
+['derivation report (notebook + HTML)'])
+    >>> schedule([('a', None), ('b', None)], {'a': ('b',), 'b': ('a',)})
+    Traceback (most recent call last):
+    ...
+    ValueError: the steps a, b depend on each other
+    """
+    steps = PAPER_STEPS if steps is None else steps
+    depends = PAPER_DEPENDS if depends is None else depends
+    left, done, waves = [n for n, _ in steps], set(), []
+    while left:
+        ready = [n for n in left if set(depends.get(n, ())) <= done]
+        if not ready:
+            raise ValueError(f"the steps {', '.join(left)} depend on each other")
+        ready.sort(key=lambda n: -_COST.get(n, 1.0))
+        waves.append(ready)
+        done.update(ready)
+        left = [n for n in left if n not in done]
+    return waves
+
+
+@dataclass
+class _StepOutput:
+    """What a step run in a worker hands back: its additions to the context, and its time."""
+
+    files: dict[str, Path]
+    lines: list[str]
+    seconds: float
+    runs: dict[str, RunResult] | None = None
+    check_records: list[dict] | None = None
+    error: tuple | None = None   # (module, class name, args, attributes, traceback text)
+
+
+def _pack_error(exc: BaseException) -> tuple:
+    """An exception as plain data: its class by name, args and attributes (picklable ones)."""
+    import pickle
+    import traceback
+    state = {}
+    for k, v in vars(exc).items():
+        try:
+            pickle.dumps(v)
+        except Exception:   # an attribute that cannot travel is left behind
+            continue
+        state[k] = v
+    try:
+        pickle.dumps(exc.args)
+        args = exc.args
+    except Exception:
+        args = tuple(str(a) for a in exc.args)
+    return (type(exc).__module__, type(exc).__qualname__, args, state,
+            "".join(traceback.format_exception(exc)))
+
+
+def _unpack_error(packed: tuple) -> BaseException:
+    """The exception of :func:`_pack_error`, of the same class, with a note of where it came
+    from (a class that cannot be found becomes a ``RuntimeError`` with its text)."""
+    import importlib
+    module, qualname, args, state, text = packed
+    try:
+        cls = importlib.import_module(module)
+        for part in qualname.split("."):
+            cls = getattr(cls, part)
+        if not (isinstance(cls, type) and issubclass(cls, BaseException)):
+            raise TypeError(qualname)
+        exc = cls.__new__(cls)
+        exc.args = args
+        exc.__dict__.update(state)
+    except Exception:
+        exc = RuntimeError(f"{module}.{qualname}: {args}")
+    exc.add_note("raised in a worker process of dsclab paper:\n" + text.rstrip())
+    return exc
+
+
+def _watch_parent(parent: int) -> None:
+    """Exit this worker when the main job's process is gone (no orphans after a kill)."""
+    from ..design.compile import process_alive
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent and not process_alive(parent):
+            os._exit(1)
+
+
+def _init_worker(parent: int) -> None:
+    """Worker initializer: Ctrl-C is the main job's to handle; watch the main job's process."""
+    import signal
+    import threading
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                     name="dsclab-paper-watchdog").start()
+
+
+def _run_step(name: str, scenario: Scenario, out: Path, progress: bool,
+              runs: dict[str, RunResult]) -> _StepOutput:
+    """Run the step ``name`` in a fresh context (with the simulate step's ``runs``)."""
+    step = dict(PAPER_STEPS)[name]
+    ctx = PaperContext(scenario=scenario, out=out, progress=progress, runs=dict(runs))
+    ts = time.perf_counter()
+    try:
+        step(ctx)
+    except Exception as exc:   # handed to the main job, which raises it
+        return _StepOutput({}, [], time.perf_counter() - ts, error=_pack_error(exc))
+    return _StepOutput(ctx.files, ctx.lines, time.perf_counter() - ts,
+                       runs=ctx.runs if name == "simulate" else None,
+                       check_records=ctx.check_records)
+
+
+def _start_method() -> str:
+    """``fork`` on Linux when this process runs no other thread, else ``spawn``."""
+    import sys
+    import threading
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
+
+
+def _run_parallel(ctx: PaperContext, jobs: int) -> dict[str, _StepOutput]:
+    """Every step, ``jobs`` at a time in worker processes (the report in this one), as soon
+    as what it needs is done; the outputs by step name."""
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    order = [n for wave in schedule() for n in wave]
+    outputs: dict[str, _StepOutput] = {}
+    pool = ProcessPoolExecutor(max_workers=jobs,
+                               mp_context=multiprocessing.get_context(_start_method()),
+                               initializer=_init_worker, initargs=(os.getpid(),))
+    running: dict = {}
+    try:
+        while len(outputs) < len(order):
+            ready = [n for n in order if n not in outputs and n not in running.values()
+                     and set(PAPER_DEPENDS.get(n, ())) <= set(outputs)]
+            for name in ready:
+                if name in _IN_PARENT or len(running) >= jobs:
+                    continue
+                running[pool.submit(_run_step, name, ctx.scenario, ctx.out, ctx.progress,
+                                    ctx.runs)] = name
+            if not running:
+                name = next(n for n in ready if n in _IN_PARENT)
+                outputs[name] = _in_parent(ctx, name, outputs)
+                continue
+            done, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            for fut in done:
+                name = running.pop(fut)
+                result = fut.result()
+                if result.error is not None:
+                    raise _unpack_error(result.error)
+                outputs[name] = result
+                if result.runs is not None:
+                    ctx.runs.update(result.runs)
+                    ctx.files.update({k: v for k, v in result.files.items() if "/" in k})
+                if result.check_records is not None:
+                    ctx.check_records = result.check_records
+    except BaseException:
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()   # a Ctrl-C or a failed step stops the others now
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    return outputs
+
+
+def _in_parent(ctx: PaperContext, name: str, outputs: dict[str, _StepOutput]) -> _StepOutput:
+    """Run a step in this process, on the files of every step before it in :data:`PAPER_STEPS`."""
+    sub = PaperContext(scenario=ctx.scenario, out=ctx.out, progress=ctx.progress,
+                       runs=dict(ctx.runs), check_records=ctx.check_records)
+    for n, _ in PAPER_STEPS:
+        if n in outputs:
+            sub.files.update(outputs[n].files)
+    before = set(sub.files)
+    ts = time.perf_counter()
+    dict(PAPER_STEPS)[name](sub)
+    return _StepOutput({k: v for k, v in sub.files.items() if k not in before}, sub.lines,
+                       time.perf_counter() - ts)
+
+
+def default_jobs() -> int:
+    """Worker processes of the main job by default: 2, or 1 on a single core."""
+    return max(1, min(2, os.cpu_count() or 1))
+
+
+def run_paper(scenario: Scenario, out: str | Path, *, progress: bool = False,
+              jobs: int | None = None) -> PaperResult:
     """Run every step of :data:`PAPER_STEPS` for ``scenario`` into ``out``.
 
     ``out`` is claimed first (:func:`~dsclab.design.outdir.prepare_output_dir`: a
@@ -326,9 +581,19 @@ def run_paper(scenario: Scenario, out: str | Path, *, progress: bool = False) ->
     :class:`~dsclab.design.errors.OutputError` before anything runs).  Running the
     job again into the same directory is the normal use: it rewrites its own files
     there (the sweep starts over, the report is rebuilt) and leaves others alone.
-    The summary ends with the time of each step; ``paper.json`` records those
-    timings with the machine (:func:`machine_description`) and the date.
+
+    ``jobs`` worker processes (default :func:`default_jobs`) run the steps that do
+    not need each other at the same time (:data:`PAPER_DEPENDS`, :func:`schedule`);
+    ``jobs=1`` runs them one after the other in this process.  Either way the
+    summary and the files are in the order of :data:`PAPER_STEPS`, a step's error
+    is raised here as the same exception type, and a Ctrl-C stops every worker.
+    The summary ends with the time of each step and the wall time of the whole job;
+    ``paper.json`` records those timings with the machine
+    (:func:`machine_description`) and the date.
     """
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise ValueError(f"jobs: expected a whole number ≥ 1, got {jobs!r}")
+    jobs = default_jobs() if jobs is None else jobs
     t0 = time.perf_counter()
     started = datetime.now(timezone.utc)
     ctx = PaperContext(scenario=scenario, out=prepare_output_dir(out), progress=progress)
@@ -336,17 +601,26 @@ def run_paper(scenario: Scenario, out: str | Path, *, progress: bool = False) ->
                      f"({scenario.simulation.integrator}, dt = {scenario.simulation.dt} s, "
                      f"{scenario.simulation.duration} s)")
     steps = []
-    for name, step in PAPER_STEPS:
-        ts = time.perf_counter()
-        step(ctx)
-        steps.append((name, time.perf_counter() - ts))
+    if jobs == 1:
+        for name, step in PAPER_STEPS:
+            ts = time.perf_counter()
+            step(ctx)
+            steps.append((name, time.perf_counter() - ts))
+    else:
+        outputs = _run_parallel(ctx, jobs)
+        ctx.files = {}
+        for name, _ in PAPER_STEPS:
+            ctx.files.update(outputs[name].files)
+            ctx.lines += outputs[name].lines
+            steps.append((name, outputs[name].seconds))
     seconds = time.perf_counter() - t0
     ctx.files["paper.json"] = write_json(ctx.out / "paper.json", {
         "scenario": scenario.name, "date": started.strftime("%Y-%m-%d"),
         "started": started.isoformat(timespec="seconds"), "machine": machine_description(),
-        "seconds": seconds, "steps": [{"name": n, "seconds": s} for n, s in steps]})
+        "seconds": seconds, "jobs": jobs, "steps_seconds": sum(s for _, s in steps),
+        "steps": [{"name": n, "seconds": s} for n, s in steps]})
     ctx.lines.append("")
-    ctx.lines += timing_table(steps, seconds)
+    ctx.lines += timing_table(steps, seconds, jobs=jobs)
     ctx.lines.append("")
     ctx.lines.append(f"done in {seconds:.1f} s; outputs in {ctx.out}:")
     ctx.lines += [f"  {p}" for p in ctx.files.values()]

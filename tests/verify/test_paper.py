@@ -91,3 +91,139 @@ def test_the_comparison_step_flags_panels_and_skips_other_manoeuvres(tmp_path):
     _step_compare(ctx)
     text = (tmp_path / "comparison.txt").read_text(encoding="utf-8")
     assert "not compared" in text and "rms/unc." not in text
+
+
+# --------------------------------------------------------------------------------------
+# the steps in parallel processes
+# --------------------------------------------------------------------------------------
+
+import json  # noqa: E402
+import time  # noqa: E402
+
+import pytest  # noqa: E402
+
+from dsclab.design.errors import ScenarioError  # noqa: E402
+from dsclab.verify import paper as paper_mod  # noqa: E402
+
+
+def _fake_steps(fail: str | None = None):
+    """Quick stand-ins for the steps: each writes one file and one line; the first ones
+    sleep longest, so they finish last."""
+    steps = []
+    for i, (name, _) in enumerate(paper_mod.PAPER_STEPS):
+        def step(ctx, i=i, name=name):
+            if name == fail:
+                raise ScenarioError("simulation.dt", "a positive step", 0.0)
+            if name == "simulate":
+                ctx.runs["noise"] = "a run"
+            if name in paper_mod.PAPER_DEPENDS and name != "derivation report (notebook + HTML)":
+                assert ctx.runs == {"noise": "a run"}, "a dependent step lacks the runs"
+            time.sleep(0.05 * (len(paper_mod.PAPER_STEPS) - i) / 4)
+            path = ctx.out / f"step{i}.txt"
+            path.write_text(name, encoding="utf-8")
+            ctx.files[f"step{i}"] = path
+            ctx.lines.append(f"line of step {i}")
+        steps.append((name, step))
+    return steps
+
+
+needs_fork = pytest.mark.skipif(paper_mod._start_method() != "fork",
+                                reason="the stand-in steps reach the workers by fork only")
+
+
+@needs_fork
+def test_parallel_steps_keep_the_order_of_the_steps(tmp_path, monkeypatch):
+    monkeypatch.setattr(paper_mod, "PAPER_STEPS", _fake_steps())
+    result = paper_mod.run_paper(Scenario.load("paper"), tmp_path, jobs=2)
+    n = len(paper_mod.PAPER_STEPS)
+    assert [ln for ln in result.lines if ln.startswith("line of")] == [
+        f"line of step {i}" for i in range(n)]
+    assert list(result.files)[:n] == [f"step{i}" for i in range(n)]
+    meta = json.loads((tmp_path / "paper.json").read_text())
+    assert meta["jobs"] == 2 and [s["name"] for s in meta["steps"]] == [
+        name for name, _ in paper_mod.PAPER_STEPS]
+    assert meta["steps_seconds"] == pytest.approx(sum(s["seconds"] for s in meta["steps"]),
+                                                  rel=1e-12, abs=0.0)
+    text = (tmp_path / "summary.txt").read_text()
+    assert "sum of the steps" in text and "total (wall time)" in text
+
+
+def test_one_job_runs_in_this_process_with_the_plain_table(tmp_path, monkeypatch):
+    monkeypatch.setattr(paper_mod, "PAPER_STEPS", _fake_steps())
+    result = paper_mod.run_paper(Scenario.load("paper"), tmp_path, jobs=1)
+    assert "sum of the steps" not in result.report()
+    assert json.loads((tmp_path / "paper.json").read_text())["jobs"] == 1
+
+
+@needs_fork
+def test_an_error_in_a_worker_is_raised_here_as_the_same_type(tmp_path, monkeypatch):
+    monkeypatch.setattr(paper_mod, "PAPER_STEPS", _fake_steps(fail="measure Remark 3 (complexity)"))
+    with pytest.raises(ScenarioError) as info:
+        paper_mod.run_paper(Scenario.load("paper"), tmp_path, jobs=2)
+    assert info.value.field == "simulation.dt"
+    assert any("worker process" in note for note in info.value.__notes__)
+
+
+@pytest.mark.parametrize("jobs", [0, -1, 1.5, True])
+def test_jobs_must_be_a_whole_number(tmp_path, jobs):
+    with pytest.raises(ValueError, match="jobs"):
+        paper_mod.run_paper(Scenario.load("paper"), tmp_path, jobs=jobs)
+
+
+def test_the_schedule_puts_each_step_after_what_it_needs():
+    waves = paper_mod.schedule()
+    at = {name: i for i, wave in enumerate(waves) for name in wave}
+    for name, needs in paper_mod.PAPER_DEPENDS.items():
+        assert all(at[n] < at[name] for n in needs)
+    assert sorted(at) == sorted(n for n, _ in paper_mod.PAPER_STEPS)
+
+
+@pytest.mark.parametrize("noise", [True, False])
+def test_the_report_gets_exactly_the_runs_of_its_own_scenario(tmp_path, noise):
+    s = Scenario.load("paper").with_noise(noise)
+    ctx = PaperContext(scenario=s, out=tmp_path, progress=False)
+    for key in ("noise", "noise-free", "backstepping"):
+        ctx.runs[key] = None
+        ctx.files[f"{key}/trace"] = tmp_path / key / "trace.npz"
+    got = paper_mod._report_traces(ctx)
+    if noise:   # the report's runs are the main job's noisy DSC and backstepping runs
+        assert got == {"dsc": tmp_path / "noise" / "trace.npz",
+                       "backstepping": tmp_path / "backstepping" / "trace.npz"}
+    else:       # the main job's backstepping run has the disturbance on: not the report's
+        assert got == {"dsc": tmp_path / "noise-free" / "trace.npz"}
+
+
+def test_an_exception_travels_with_its_class_and_attributes():
+    from dsclab.design.errors import OutputError
+    exc = OutputError("some/dir", "is a file")
+    back = paper_mod._unpack_error(paper_mod._pack_error(exc))
+    assert type(back) is OutputError and str(back) == str(exc)
+    assert vars(back).items() >= {k: v for k, v in vars(exc).items()
+                                  if not k.startswith("__")}.items()
+
+
+@needs_fork
+def test_a_failing_step_stops_the_workers_still_running(tmp_path, monkeypatch):
+    """The same path as a Ctrl-C (any exception in the main job): no worker is left behind."""
+    from dsclab.design.compile import process_alive
+    import os
+    steps = dict(_fake_steps())
+    long_name = "Remark 5 by simulation (one-gain sweeps)"
+
+    def long_step(ctx):
+        (tmp_path / "pid").write_text(str(os.getpid()))
+        time.sleep(120)
+    def failing_step(ctx):
+        while not (tmp_path / "pid").exists() and time.monotonic() - t0 < 30:
+            time.sleep(0.05)   # fail once the long step is surely running
+        raise ScenarioError("simulation.dt", "a positive step", 0.0)
+    steps[long_name] = long_step
+    steps["measure Remark 3 (complexity)"] = failing_step
+    t0 = time.monotonic()
+    monkeypatch.setattr(paper_mod, "PAPER_STEPS", list(steps.items()))
+    with pytest.raises(ScenarioError):
+        paper_mod.run_paper(Scenario.load("paper"), tmp_path / "out", jobs=2)
+    pid = int((tmp_path / "pid").read_text())
+    while process_alive(pid) and time.monotonic() - t0 < 30:
+        time.sleep(0.1)
+    assert not process_alive(pid)

@@ -59,6 +59,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                           "of eq38-p1p2, the largest zeta and smallest epsilon of (39), and "
                           "whether a level mu with V(0) <= mu < mu* and 2 zeta (mu - V_p) > "
                           "epsilon exists; its verdict does not change the exit status")
+    chk.add_argument("--no-cache", dest="cache", action="store_false",
+                     help="run every check, ignoring the results cached by an earlier run "
+                          "with the same symbolic source (the new results are cached)")
     chk.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
                      help="name each check on stderr as it starts (auto = when stderr is a "
                           "terminal)")
@@ -85,7 +88,7 @@ def run(args) -> int:
         scenario = Scenario.load(args.scenario)   # a bad scenario fails before the checks run
     try:
         report = run_checks(only=args.only, expected=args.expected,
-                            compared=args.write_expected is None,
+                            compared=args.write_expected is None, cache=args.cache,
                             progress=_stderr_progress if wants_progress(args) else None)
     except UnknownCheckError as exc:
         print(f"dsclab check: error: --only: {exc}", file=sys.stderr)

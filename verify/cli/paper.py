@@ -28,13 +28,28 @@ def add_parser(sub) -> argparse.ArgumentParser:
     add_run_options(pap)
     pap.add_argument("--out", type=Path, default=Path("out/paper"), metavar="DIR",
                      help="output directory")
+    pap.add_argument("--jobs", type=_jobs, default=None, metavar="N",
+                     help="worker processes running independent steps at the same time "
+                          "(default: 2, or 1 on a single core; 1 runs the steps one after "
+                          "the other)")
     return pap
+
+
+def _jobs(text: str) -> int:
+    """``--jobs``: a whole number ≥ 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {text!r}")
+    return value
 
 
 def run(args) -> int:
     """Run the subcommand for parsed ``args``; returns the exit status."""
     from ..paper import run_paper
     scenario = Scenario.load(args.scenario)
-    result = run_paper(scenario, args.out, progress=wants_progress(args))
+    result = run_paper(scenario, args.out, progress=wants_progress(args), jobs=args.jobs)
     print(result.report())
     return 0

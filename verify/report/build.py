@@ -40,13 +40,13 @@ import time
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 from ...design.outdir import prepare_output_dir
 from ...design.scenario import BUILTIN_SCENARIOS, Scenario
 
 __all__ = ["SOURCE", "FORMATS", "ReportError", "ReportResult", "report_source", "notebook_for",
-           "execute_notebook", "build_report", "parse_formats", "KERNEL_NAME"]
+           "execute_notebook", "build_report", "parse_formats", "KERNEL_NAME", "TRACE_KEYS"]
 
 #: The notebook's jupytext source, relative to this package.
 SOURCE = Path(__file__).parent / "derivation.py"
@@ -148,12 +148,16 @@ def parse_formats(text: str | Sequence[str]) -> tuple[str, ...]:
     return tuple(f for f in FORMATS if f in items)
 
 
-def notebook_for(scenario_arg: str, *, study_dir: str | None = None):
+def notebook_for(scenario_arg: str, *, study_dir: str | None = None,
+                 check_records: str | None = None, traces: Mapping[str, str] | None = None):
     """The report notebook (``nbformat`` node) with ``SCENARIO = repr(scenario_arg)`` injected.
 
     ``scenario_arg`` is a built-in scenario name or the path of a scenario file;
     ``study_dir`` (when given, ``STUDY_DIR = repr(study_dir)`` follows) the
-    directory whose ``dsclab paper`` outputs the report shows.  Both are only
+    directory whose ``dsclab paper`` outputs the report shows;
+    ``check_records`` (``CHECK_RECORDS``) a JSON file of check records to show
+    instead of running the checks, ``traces`` (``TRACES``) the files of runs
+    already simulated, by key (``"dsc"``, ``"backstepping"``).  All are only
     ever written as string literals.
 
     Examples
@@ -174,6 +178,11 @@ def notebook_for(scenario_arg: str, *, study_dir: str | None = None):
     source = f"SCENARIO = {str(scenario_arg)!r}"
     if study_dir is not None:
         source += f"\nSTUDY_DIR = {str(study_dir)!r}"
+    if check_records is not None:
+        source += f"\nCHECK_RECORDS = {str(check_records)!r}"
+    if traces:
+        source += "\nTRACES = {" + ", ".join(f"{str(k)!r}: {str(v)!r}"
+                                           for k, v in traces.items()) + "}"
     cell = nbformat.v4.new_code_cell(source, metadata={"tags": ["injected-parameters"]})
     nb.cells.insert(params[0] + 1, cell)
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3 (ipykernel)",
@@ -289,9 +298,46 @@ def _scenario_arg(scenario: str | Path | Scenario, tmp: Path) -> tuple[str, str]
     return str(Path(scenario).resolve()), loaded.name
 
 
+#: The runs :func:`build_report` accepts already simulated (``traces``): the scenario with
+#: the DSC controller, and with the backstepping baseline.
+TRACE_KEYS = ("dsc", "backstepping")
+
+
+def _precomputed(tmp: Path, traces: Mapping[str, Any] | None,
+                 checks: Any) -> tuple[str | None, dict[str, str]]:
+    """Write (or link) the precomputed inputs into the kernel's directory ``tmp``:
+    (CHECK_RECORDS, TRACES) as file names relative to it."""
+    from ..studies.check_cache import record_of_result
+    from ..sim.trace import Trace
+    names: dict[str, str] = {}
+    for key, value in (traces or {}).items():
+        if key not in TRACE_KEYS:
+            raise ReportError(f"traces: expected keys among {', '.join(TRACE_KEYS)}, "
+                              f"got {key!r}")
+        target = tmp / f"trace-{key}.npz"
+        if isinstance(value, Trace):
+            value.save(target)
+        else:
+            try:
+                target.symlink_to(Path(value).resolve())
+            except (OSError, NotImplementedError):
+                import shutil
+                shutil.copyfile(value, target)
+        names[key] = target.name
+    if checks is None:
+        return None, names
+    results = checks.results if hasattr(checks, "results") else checks
+    records = [record_of_result(r) if hasattr(r, "to_dict") else dict(r) for r in results]
+    (tmp / "check-records.json").write_text(json.dumps(records, ensure_ascii=False),
+                                           encoding="utf-8")
+    return "check-records.json", names
+
+
 def build_report(scenario: str | Path | Scenario = "paper", out: str | Path = "out/report", *,
                  formats: Sequence[str] | str = FORMATS, progress: bool = False,
-                 timeout: int = CELL_TIMEOUT, force: bool = False) -> ReportResult:
+                 timeout: int = CELL_TIMEOUT, force: bool = False,
+                 traces: Mapping[str, Any] | None = None,
+                 checks: Any = None) -> ReportResult:
     """Execute the derivation notebook for ``scenario`` and write it to ``out``.
 
     Parameters
@@ -314,6 +360,17 @@ def build_report(scenario: str | Path | Scenario = "paper", out: str | Path = "o
         Overwrite a report already in ``out`` (the ``derivation.*`` files of the
         requested formats); without it such a directory is refused before
         anything runs, as ``dsclab codegen`` and ``dsclab sweep`` do.
+    traces
+        Runs already simulated, shown instead of simulating again: ``"dsc"``
+        (``scenario`` with the DSC controller) and/or ``"backstepping"`` (with the
+        backstepping baseline), each a :class:`~dsclab.verify.sim.trace.Trace` or
+        the path of its ``trace.npz``.  The caller vouches that they are runs of
+        exactly those scenarios (``dsclab paper`` hands over its own).
+    checks
+        Check results already computed (a
+        :class:`~dsclab.verify.studies.checks.CheckReport`, or a sequence of
+        results or of their records), shown instead of running those checks
+        again; a check not among them is run.
 
     Returns
     -------
@@ -342,7 +399,9 @@ def build_report(scenario: str | Path | Scenario = "paper", out: str | Path = "o
         arg, name = _scenario_arg(scenario, Path(tmp))
         prepare_output_dir(out, force=force, owned=[f"derivation.{f}" for f in formats],
                            what="a report")
-        nb = notebook_for(arg, study_dir=_study_dir_arg(out, Path(tmp)))
+        check_records, trace_files = _precomputed(Path(tmp), traces, checks)
+        nb = notebook_for(arg, study_dir=_study_dir_arg(out, Path(tmp)),
+                          check_records=check_records, traces=trace_files)
         nb.metadata["dsclab"] = {"scenario": name, "dsclab": metadata.version("dsclab"),
                                  "python": platform.python_version()}
         files: dict[str, Path] = {}

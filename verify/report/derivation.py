@@ -36,6 +36,8 @@
 # %% tags=["parameters"]
 SCENARIO = "paper"
 STUDY_DIR = None  # a directory holding the outputs of `dsclab paper`, whose figures are shown
+CHECK_RECORDS = None  # a JSON file of check results already computed (by `dsclab paper`)
+TRACES = None  # {"dsc": file, "backstepping": file}: runs of this scenario already simulated
 
 # %%
 import sympy as sp
@@ -57,7 +59,7 @@ from dsclab.verify.report.notebook import (
 from dsclab.verify.report.study_figures import StudyOutputs
 
 scenario = Scenario.load(SCENARIO)
-checks = CheckLog()
+checks = CheckLog(precomputed=CHECK_RECORDS)
 outputs = StudyOutputs(STUDY_DIR, scenario=scenario.name)
 display(Note(f"Scenario for Section IV: **{md_text(scenario.name)}** — {md_text(scenario.description)}"))
 
@@ -573,8 +575,13 @@ from dsclab.verify.report.figures import fig2, fig3
 from dsclab.verify.report.paper_data import compare
 
 
-def run(s):
-    """Simulate ``s``; when it diverges or its integrator fails, the good part and the reason."""
+def run(s, key):
+    """Simulate ``s`` (or load the run ``TRACES[key]`` of it); when it diverges or its
+    integrator fails, the good part and the reason."""
+    if TRACES and key in TRACES:
+        from dsclab.verify.sim.trace import Trace
+
+        return Trace.load(TRACES[key]), None
     try:
         return simulate(s), None
     except (DivergenceError, IntegratorError) as exc:
@@ -592,11 +599,11 @@ if duration < paper.simulation.duration:
                  f"{paper.simulation.duration:g} s, so only the digitized points up to "
                  f"{duration:g} s are compared."))
 dsc_scenario = scenario.with_controller(kind="dsc")
-trace, dsc_problem = run(dsc_scenario)
+trace, dsc_problem = run(dsc_scenario, "dsc")
 if dsc_problem:
     display(Note(f"The DSC run stopped: {dsc_problem}"))
 have_backstepping = feature("dsclab.symbolic.backstepping")
-bs_trace, bs_problem = (run(dsc_scenario.with_controller(kind="backstepping"))
+bs_trace, bs_problem = (run(dsc_scenario.with_controller(kind="backstepping"), "backstepping")
                         if have_backstepping else (None, None))
 # the main job's Fig. 2 and Fig. 3 when this directory holds them, else drawn here
 display(outputs.figure("fig2.png") or Picture(

@@ -33,13 +33,13 @@ import base64
 import importlib.util
 import io
 import math
-import re
 import sys
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import sympy as sp
 
+from ..studies.formula_tex import latex, latex_name
 from .cards import (
     CHECK_MIME,
     TABLE_MIME,
@@ -62,65 +62,6 @@ __all__ = [
     "tracking_table", "needs_duration", "comparison_note",
 ]
 
-
-
-# --------------------------------------------------------------------------------------
-# LaTeX of expressions
-# --------------------------------------------------------------------------------------
-
-_NAME_RULES: tuple[tuple[re.Pattern, str], ...] = (
-    (re.compile(r"^x([23])fdot(\d)$"), r"\\dot{x}_{\1f\2}"),
-    (re.compile(r"^x([23])f(\d)$"), r"x_{\1f\2}"),
-    (re.compile(r"^ahat(\d)dot$"), r"\\dot{\\hat{a}}_{\1}"),
-    (re.compile(r"^ahat_max(\d)$"), r"\\hat{a}_{\\max,\1}"),
-    (re.compile(r"^iadot_(\d)$"), r"\\dot{i}_{a\1}"),
-    (re.compile(r"^y_dot_(\d)$"), r"\\dot{y}_{\1}"),
-)
-
-
-def latex_name(name: str) -> str | None:
-    """The LaTeX of a symbol name that SymPy would print badly, else ``None``.
-
-    Filter states ``x2f1`` → x_{2f1}, their rates ``x2fdot1`` → ẋ_{2f1},
-    ``ahat1dot`` → the rate of â1, and any ``<name>_dot`` → the dot over
-    ``<name>``'s own LaTeX.
-
-    Examples
-    --------
-    >>> latex_name('x3f2'), latex_name('S21_dot'), latex_name('x21') is None
-    ('x_{3f2}', '\\\\dot{S}_{21}', True)
-    >>> latex_name('x2fdot1_dot')
-    '\\\\ddot{x}_{2f1}'
-    """
-    for pattern, repl in _NAME_RULES:
-        if pattern.match(name):
-            return pattern.sub(repl, name)
-    if name.endswith("_dot") and len(name) > 4:
-        base = name[:-4]
-        inner = latex_name(base) or sp.latex(sp.Symbol(base))
-        if inner.startswith(r"\dot{") and inner.count("{") >= 1:
-            return r"\ddot{" + inner[len(r"\dot{"):]
-        head, sep, sub = inner.partition("_")
-        return r"\dot{" + head + "}" + sep + sub
-    return None
-
-
-def latex(expr: Any) -> str:
-    """``sympy.latex`` of ``expr`` with the paper's names for dsclab's symbols.
-
-    Examples
-    --------
-    >>> latex(sp.Symbol('x2f1') + sp.Symbol('v_r'))
-    'v_{r} + x_{2f1}'
-    """
-    expr = sp.sympify(expr)
-    names = {}
-    for s in getattr(expr, "free_symbols", ()):
-        if isinstance(s, sp.Symbol):
-            lat = latex_name(s.name)
-            if lat is not None:
-                names[s] = lat
-    return sp.latex(expr, symbol_names=names)
 
 
 # --------------------------------------------------------------------------------------
@@ -308,7 +249,10 @@ def check_record(result: Any) -> dict:
     data = result.to_dict() if hasattr(result, "to_dict") else dict(result)
     for key in ("condition", "corrected"):
         expr = getattr(result, f"{key}_expr", None)
-        if expr is not None:
+        cached = getattr(result, f"{key}_latex", None)   # a result read from the check cache
+        if cached is not None:
+            data[f"{key}_latex"] = cached
+        elif expr is not None:
             data[f"{key}_latex"] = latex(expr)
     return _clean(data)
 
@@ -328,16 +272,32 @@ class CheckLog:
     eq6: holds — (6) ẋ1 = J(x1) x2, ...
     >>> list(log.records), 'eq6' in log.remaining()
     (['eq6'], False)
+
+    ``precomputed`` (check records, as :func:`check_record` makes them, or the
+    path of a JSON list of them, e.g. what ``dsclab paper`` hands its report)
+    are shown instead of running those checks again:
+
+    >>> log = CheckLog(precomputed=[{'id': 'eq6', 'verdict': 'holds', 'claim': 'c'}])
+    >>> log.run('eq6')
+    eq6: holds — c
     """
 
-    def __init__(self) -> None:
+    def __init__(self, *, precomputed: Sequence[Mapping] | str | None = None) -> None:
         self.records: dict[str, dict] = {}
+        if isinstance(precomputed, str):
+            import json
+            from pathlib import Path
+            precomputed = json.loads(Path(precomputed).read_text(encoding="utf-8"))
+        self._given = {str(r["id"]): _clean(dict(r)) for r in precomputed or ()}
 
     def run(self, *ids: str) -> None:
         """Run the checks ``ids`` (in this order) and display their cards (see :attr:`records`)."""
-        from ..studies.checks import run_checks
-        report = run_checks(only=ids)
-        by_id = {r.id: check_record(r) for r in report.results}
+        by_id = {cid: self._given[cid] for cid in ids if cid in self._given}
+        todo = [cid for cid in ids if cid not in by_id]
+        if todo:
+            from ..studies.checks import run_checks
+            report = run_checks(only=todo)
+            by_id.update({r.id: check_record(r) for r in report.results})
         for cid in ids:
             self.records[cid] = by_id[cid]
             display(CheckCard(by_id[cid]))

@@ -83,7 +83,7 @@ from ...design.usertext import mpl_literal
 from ...symbolic.adaptation import ADAPTATION_KINDS
 from ..sim.errors import DivergenceError
 from ..sim.metrics import constant_metrics
-from ..sim.simulation import simulate
+from ..sim.simulation import resolve_integrator, simulate
 from ..sim.trace import Trace
 
 __all__ = ["adaptation_study", "study_scenario", "AdaptationStudy", "SchemeResult",
@@ -503,7 +503,7 @@ def adaptation_study(scenario: Scenario, *, duration: float = 600.0,
         slope_window=slope_window, nu=tuple(float(v) for v in nu),
         ahat_max=tuple(float(v) for v in ahat_max), results=results,
         disturbance=(f"Gaussian τ_d, variance {dist.variance:g}, seed {dist.seed}; "
-                     f"{opts.integrator} dt = {opts.dt:g} s"),
+                     f"{resolve_integrator(scenario)} dt = {opts.dt:g} s"),
         seconds=time.perf_counter() - t0)
     if out is not None:
         study.save(out)

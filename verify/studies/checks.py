@@ -88,6 +88,10 @@ class CheckReport:
 
     ``orphans`` are the ids recorded in the expected file that no registered
     check has (filled for a full run only); each is a difference too.
+    ``from_cache`` counts the results read from the check cache instead of
+    computed; ``computed_seconds`` is the sum of the checks' own times (for a
+    cached result, the time it took when it was computed), ``seconds`` the wall
+    time of this run.
 
     Examples
     --------
@@ -102,6 +106,8 @@ class CheckReport:
     orphans: tuple[str, ...] = ()
     expected_file: str = str(EXPECTED_FILE.name)
     compare_seconds: float = 0.0
+    from_cache: int = 0
+    computed_seconds: float = 0.0
 
     @property
     def differences(self) -> dict[str, tuple[Difference, ...]]:
@@ -125,10 +131,13 @@ class CheckReport:
         return [r for r in self.results if not r.as_expected]
 
     def to_dict(self) -> dict:
-        """JSON-ready: ``{"ok", "seconds", "compare_seconds", "expected_file", "checks":
+        """JSON-ready: ``{"ok", "seconds", "compare_seconds", "from_cache",
+        "computed_seconds", "expected_file", "checks":
         [per-check dicts, each with its "differences"], "records_without_check": [ids]}``."""
         return {"ok": self.ok, "seconds": round(self.seconds, 3),
                 "compare_seconds": round(self.compare_seconds, 3),
+                "from_cache": self.from_cache,
+                "computed_seconds": round(self.computed_seconds, 3),
                 "expected_file": self.expected_file,
                 "checks": [r.to_dict() for r in self.results],
                 "records_without_check": list(self.orphans)}
@@ -180,7 +189,10 @@ class CheckReport:
         for r in self.results:
             counts[r.verdict.value] = counts.get(r.verdict.value, 0) + 1
         lines.append("-" * width)
-        lines.append(f"{len(self.results)} checks in {self.seconds:.1f} s: "
+        lines.append(f"{len(self.results)} checks in {self.seconds:.1f} s"
+                     + (f" ({self.from_cache} read from the check cache; computing them "
+                        f"took {self.computed_seconds:.1f} s)" if self.from_cache else "")
+                     + ": "
                      + ", ".join(f"{n} {v}" for v, n in counts.items())
                      + (f"; all as recorded in {self.expected_file}" if self.ok else
                         f"; {len(diffs)} differ from the records in {self.expected_file}: "
@@ -202,7 +214,8 @@ def _difference_lines(diffs, wrap: textwrap.TextWrapper) -> list[str]:
 
 def run_checks(*, only: Iterable[str] | None = None,
                progress: Callable[[CheckSpec], None] | None = None,
-               expected: str | Path | None = None, compared: bool = True) -> CheckReport:
+               expected: str | Path | None = None, compared: bool = True,
+               cache: bool = True) -> CheckReport:
     """Run the registered checks (all, or the ids in ``only``) in paper order, and
     compare each with its record.
 
@@ -217,6 +230,12 @@ def run_checks(*, only: Iterable[str] | None = None,
     compared
         False: run the checks only (no file is read; every result's
         ``differences`` is None), e.g. to write a fresh expected file.
+    cache
+        Reuse the compared results of an earlier run with the same symbolic
+        source, expected file and library versions, and keep the new ones
+        (:mod:`~dsclab.verify.studies.check_cache`; :attr:`CheckReport.from_cache`
+        counts the reused ones).  False: run every check (``dsclab check
+        --no-cache``).  Runs with ``compared=False`` are never cached.
 
     Raises
     ------
@@ -240,13 +259,30 @@ def run_checks(*, only: Iterable[str] | None = None,
     elif compared:
         orphans = tuple(cid for cid in records if cid not in reg)
     t0 = time.perf_counter()
-    results, comparing = [], 0.0
+    key = stored = None
+    if cache and compared:
+        from .check_cache import checks_key, load_cached_results
+        key = checks_key(EXPECTED_FILE if expected is None else expected)
+        stored = load_cached_results(key, registry())
+    results, comparing, reused, fresh = [], 0.0, 0, False
     for spec in reg.values():
+        if stored and spec.id in stored:
+            results.append(stored[spec.id])
+            reused += 1
+            continue
         if progress is not None:
             progress(spec)
         result = execute_check(spec)
         t1 = time.perf_counter()
         results.append(result.compared(records.get(spec.id)) if compared else result)
         comparing += time.perf_counter() - t1
+        fresh = True
+    if key is not None and fresh:
+        from .check_cache import store_results
+        store_results(key, {**(stored or {}), **{r.id: r for r in results}},
+                      expected_file=EXPECTED_FILE.name if expected is None else str(expected),
+                      reg=registry())
     name = EXPECTED_FILE.name if expected is None else str(expected)
-    return CheckReport(tuple(results), time.perf_counter() - t0, orphans, name, comparing)
+    return CheckReport(tuple(results), time.perf_counter() - t0, orphans, name, comparing,
+                       from_cache=reused,
+                       computed_seconds=sum(r.seconds for r in results))

@@ -244,17 +244,7 @@ def measure_chain(chain: Sequence, level: int, *, controller: str, spec: dict,
     name, outputs, extra = LEVELS[level]
     targets = (*outputs, *extra)
     pruned = _prune(chain, targets)
-    vectors = []
-    env = {}
-    for vec, syms in spec.items():
-        v = ca.SX.sym(vec, len(syms))
-        vectors.append(v)
-        env.update({s: v[i] for i, s in enumerate(syms)})
-    values = translate_chain(pruned, env)
-    fn = ca.Function(f"{controller}_level{level}", vectors,
-                     [ca.vertcat(*[values[t] for t in outputs]),
-                      ca.vertcat(*[values[t] for t in extra])],
-                     list(spec), ["output", "per_call"], {"cse": True})
+    fn = _level_function(chain, level, controller=controller, spec=spec)
     out_exprs = _expanded(pruned, outputs)
     ns = None
     if timing:
@@ -271,8 +261,31 @@ def measure_chain(chain: Sequence, level: int, *, controller: str, spec: dict,
         n_instructions=fn.n_instructions(), c_lines=_c_lines(fn), ns_per_call=ns)
 
 
+#: Fields of a :class:`ComplexityRow` that depend only on the symbolic source (cached).
+_SIZE_FIELDS = ("definitions", "output_ops", "output_ops_cse", "per_call_ops_cse",
+                "n_instructions", "c_lines")
+
+
+def _cached_sizes(key: str) -> dict:
+    """(controller, level) → the size fields cached under ``key`` ({} when none)."""
+    from .result_cache import CacheRejected, read_cached
+
+    def validate(payload):
+        out = {}
+        for rec in payload["rows"]:
+            ctrl, lv = rec["controller"], rec["level"]
+            if ctrl not in ("dsc", "backstepping") or lv not in LEVELS:
+                raise CacheRejected(f"a row for {ctrl!r} at level {lv!r}")
+            sizes = {f: rec[f] for f in _SIZE_FIELDS}
+            if not all(type(v) is int and v >= 0 for v in sizes.values()):
+                raise CacheRejected(f"a size of {ctrl} at level {lv} is not a count")
+            out[(ctrl, lv)] = sizes
+        return out
+    return read_cached("complexity", key, validate=validate) or {}
+
+
 def complexity(*, levels: Sequence[int] = (1, 2, 3), timing: bool = True,
-               calls: int = 100_000) -> ComplexityTable:
+               calls: int = 100_000, cache: bool = True) -> ComplexityTable:
     """Measure DSC and backstepping at each of ``levels`` (:class:`ComplexityTable`).
 
     Parameters
@@ -284,16 +297,71 @@ def complexity(*, levels: Sequence[int] = (1, 2, 3), timing: bool = True,
         ``None`` without one).
     calls
         Calls per timing repetition.
+    cache
+        Reuse the sizes (every field but ``ns_per_call``, which is measured each
+        time) computed by an earlier run with the same symbolic source and
+        library versions (:mod:`~dsclab.verify.studies.result_cache`, kind
+        ``complexity``); False: compute them again.
     """
     for lv in levels:
         if lv not in LEVELS:
             raise ValueError(f"levels: expected values in 1, 2, 3, got {lv!r}")
+    from .result_cache import source_fingerprint, write_cached
+    key = source_fingerprint(extra=[b"complexity"]) if cache else None
+    known = _cached_sizes(key) if key is not None else {}
+    if known and all((c, lv) in known for lv in levels for c in ("dsc", "backstepping")) \
+            and not timing:
+        return ComplexityTable(tuple(_row_from_sizes(c, lv, known[(c, lv)], None)
+                                     for lv in levels for c in ("dsc", "backstepping")))
     chains = {"dsc": (controller_chain(), dict(CONTROLLER_INPUTS)),
               "backstepping": (backstepping_chain(),
                                {**CONTROLLER_INPUTS, **BACKSTEPPING_INPUTS})}
     rows = []
     for lv in levels:
         for ctrl, (chain, spec) in chains.items():
-            rows.append(measure_chain(chain, lv, controller=ctrl, spec=spec, timing=timing,
-                                      calls=calls))
+            if (ctrl, lv) in known:
+                ns = _time_level(chain, lv, controller=ctrl, spec=spec, calls=calls)
+                rows.append(_row_from_sizes(ctrl, lv, known[(ctrl, lv)], ns))
+            else:
+                rows.append(measure_chain(chain, lv, controller=ctrl, spec=spec,
+                                          timing=timing, calls=calls))
+    if key is not None and any((r.controller, r.level) not in known for r in rows):
+        merged = {**known, **{(r.controller, r.level): {f: getattr(r, f) for f in _SIZE_FIELDS}
+                              for r in rows}}
+        write_cached("complexity", key, {"rows": [
+            {"controller": c, "level": lv, **sizes} for (c, lv), sizes in merged.items()]})
     return ComplexityTable(tuple(rows))
+
+
+def _row_from_sizes(controller: str, level: int, sizes: dict, ns: float | None) -> ComplexityRow:
+    name, _, _ = LEVELS[level]
+    return ComplexityRow(controller=controller, level=level, level_name=name,
+                         output=_OUTPUT_NAME[level], ns_per_call=ns, **sizes)
+
+
+def _level_function(chain: Sequence, level: int, *, controller: str, spec: dict) -> ca.Function:
+    """The CasADi Function of one level: (output, per-call values) of the pruned chain."""
+    _, outputs, extra = LEVELS[level]
+    pruned = _prune(chain, (*outputs, *extra))
+    vectors = []
+    env = {}
+    for vec, syms in spec.items():
+        v = ca.SX.sym(vec, len(syms))
+        vectors.append(v)
+        env.update({s: v[i] for i, s in enumerate(syms)})
+    values = translate_chain(pruned, env)
+    return ca.Function(f"{controller}_level{level}", vectors,
+                       [ca.vertcat(*[values[t] for t in outputs]),
+                        ca.vertcat(*[values[t] for t in extra])],
+                       list(spec), ["output", "per_call"], {"cse": True})
+
+
+def _time_level(chain: Sequence, level: int, *, controller: str, spec: dict,
+                calls: int) -> float | None:
+    """ns per call of the level's Function compiled in C (None without a compiler)."""
+    from ..sim.cbuild import CompilerMissing, ns_per_call
+    fn = _level_function(chain, level, controller=controller, spec=spec)
+    try:
+        return ns_per_call(fn, _sample_inputs(spec), calls=calls)
+    except CompilerMissing:
+        return None

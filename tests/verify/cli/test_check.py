@@ -41,7 +41,7 @@ def test_a_regression_in_the_symbolic_code_flips_the_exit_code(monkeypatch, caps
     """Break (11) in the library: check eq11 must refute it and `dsclab check` exit 1."""
     good = es.eq11_error_dynamics
     monkeypatch.setattr(es, "eq11_error_dynamics", lambda: good().subs(es.v_r, 2 * es.v_r))
-    assert main(["check", "--only", "eq11", "eq13"]) == 1
+    assert main(["check", "--only", "eq11", "eq13", "--no-cache"]) == 1
     out = capsys.readouterr().out
     assert "! expected holds" in out and "expected: holds" in out and "got:      refuted" in out
 
@@ -109,7 +109,7 @@ def test_a_changed_condition_in_the_code_under_the_same_verdict_exits_1(tmp_path
     monkeypatch.setattr(vc, "eq13_heading_gain", lambda: good().subs(vc.k1, 2 * vc.k1))
     capsys.readouterr()
     assert main(["check", "--only", "eq14-h2", "--expected", str(path), "--format",
-                 "json"]) == 1
+                 "json", "--no-cache"]) == 1
     (entry,) = json.loads(capsys.readouterr().out)["checks"]
     assert entry["verdict"] == entry["expected"] == "holds if"
     fields = {d["field"] for d in entry["differences"]}
@@ -158,7 +158,19 @@ def test_a_changed_counterexample_in_the_code_under_the_same_verdict_exits_1(mon
     point = dict(vc.SECTION4_POINT)
     point[vc.v_r] = vc.sp.Rational(2, 5)
     monkeypatch.setattr(vc, "SECTION4_POINT", point)
-    assert main(["check", "--only", "remark4", "--format", "json"]) == 1
+    assert main(["check", "--only", "remark4", "--format", "json", "--no-cache"]) == 1
     (entry,) = json.loads(capsys.readouterr().out)["checks"]
     assert entry["verdict"] == entry["expected"] == "refuted"
     assert {d["field"] for d in entry["differences"]} == {"counterexample"}
+
+
+def test_no_cache_reruns_a_check_the_cache_would_answer(tmp_path, monkeypatch, capsys):
+    """A function changed in memory is invisible to the cache key: --no-cache sees it."""
+    monkeypatch.setenv("DSCLAB_CACHE_DIR", str(tmp_path / "cache"))
+    assert main(["check", "--only", "eq11", "--progress", "off"]) == 0
+    good = es.eq11_error_dynamics
+    monkeypatch.setattr(es, "eq11_error_dynamics", lambda: good().subs(es.v_r, 2 * es.v_r))
+    assert main(["check", "--only", "eq11", "--progress", "off"]) == 0   # from the cache
+    assert "1 read from the check cache" in capsys.readouterr().out
+    assert main(["check", "--only", "eq11", "--progress", "off", "--no-cache"]) == 1
+    assert "read from the check cache" not in capsys.readouterr().out

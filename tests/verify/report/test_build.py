@@ -342,3 +342,27 @@ def test_scenario_arguments_become_string_literals(tmp_path):
     assert cell.source == f"SCENARIO = {tricky!r}"
     import ast
     assert ast.literal_eval(cell.source.split("=", 1)[1].strip()) == tricky
+
+
+def test_precomputed_runs_and_checks_reach_the_notebook_as_literals(tmp_path):
+    """The main job's traces and check results are handed over as files of the kernel's
+    directory, named by string literals only; an unknown run key is refused."""
+    import json as _json
+
+    import numpy as np
+    from dsclab.symbolic.checking import CheckResult, Verdict
+    from dsclab.verify.report import build as reporting
+    from dsclab.verify.sim.trace import Trace
+    tr = Trace.empty(3)
+    tr.t[:] = np.arange(3.0)
+    res = CheckResult("eq6", "c", "m", Verdict.HOLDS, Verdict.HOLDS, "e", differences=())
+    records, names = reporting._precomputed(tmp_path, {"dsc": tr}, [res])
+    assert names == {"dsc": "trace-dsc.npz"} and records == "check-records.json"
+    np.testing.assert_array_equal(Trace.load(tmp_path / names["dsc"]).t, tr.t)
+    assert _json.loads((tmp_path / records).read_text())[0]["id"] == "eq6"
+    nb = reporting.notebook_for("paper", check_records=records, traces=names)
+    cell = next(c for c in nb.cells if "injected-parameters" in c.metadata.get("tags", []))
+    assert cell.source.splitlines()[1:] == ["CHECK_RECORDS = 'check-records.json'",
+                                            "TRACES = {'dsc': 'trace-dsc.npz'}"]
+    with pytest.raises(reporting.ReportError, match="traces"):
+        reporting._precomputed(tmp_path, {"noise": tr}, None)

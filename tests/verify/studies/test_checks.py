@@ -105,3 +105,115 @@ def test_the_table_prints_expected_vs_got_under_the_check():
 
 def test_the_shipped_file_has_a_record_for_every_check_and_no_other():
     assert set(load_expected(EXPECTED_FILE)) == set(REG)
+
+
+# --------------------------------------------------------------------------------------
+# the check cache (keyed by the symbolic source)
+# --------------------------------------------------------------------------------------
+
+import json  # noqa: E402
+import warnings  # noqa: E402
+
+from dsclab.design.compile import CacheWarning  # noqa: E402
+from dsclab.verify.studies import check_cache, result_cache  # noqa: E402
+
+_FEW = ["eq6", "eq11"]
+
+
+@pytest.fixture
+def cache_dir(tmp_path, monkeypatch):
+    """A fresh cache directory of this test only."""
+    monkeypatch.setenv("DSCLAB_CACHE_DIR", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+def _cache_file(cache_dir):
+    files = sorted((cache_dir / "results").glob("checks-*.json"))
+    assert len(files) == 1, files
+    return files[0]
+
+
+def test_a_second_run_reads_the_cache_and_gives_the_same_report(cache_dir):
+    first = run_checks(only=_FEW)
+    second = run_checks(only=_FEW)
+    assert first.from_cache == 0 and second.from_cache == 2
+    assert [r.to_dict() for r in first.results] == [r.to_dict() for r in second.results]
+    assert second.ok and "2 read from the check cache" in second.to_table()
+    assert "read from the check cache" not in first.to_table()
+    assert second.to_dict()["from_cache"] == 2
+
+
+def test_no_cache_runs_every_check(cache_dir):
+    run_checks(only=_FEW)
+    assert run_checks(only=_FEW, cache=False).from_cache == 0
+
+
+def test_editing_a_symbolic_source_invalidates_the_cache(cache_dir, tmp_path, monkeypatch):
+    """The key hashes the files of the symbolic layer: an edited copy gives a new key."""
+    import shutil
+    root = tmp_path / "src"
+    for pkg in result_cache.FINGERPRINT_PACKAGES:
+        shutil.copytree(result_cache._ROOT / pkg, root / pkg,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(result_cache, "_ROOT", root)
+    run_checks(only=_FEW)
+    assert run_checks(only=_FEW).from_cache == 2
+    with open(root / "symbolic" / "kinematics.py", "a", encoding="utf-8") as fh:
+        fh.write("\n# an edit\n")
+    assert run_checks(only=_FEW).from_cache == 0
+    assert len(list((cache_dir / "results").glob("checks-*.json"))) == 2
+
+
+def test_another_expected_file_is_another_key(cache_dir, tmp_path):
+    other = tmp_path / "expected.toml"
+    other.write_text(EXPECTED_FILE.read_text(encoding="utf-8") + "\n# reviewed again\n",
+                     encoding="utf-8")
+    run_checks(only=_FEW)
+    assert run_checks(only=_FEW, expected=other).from_cache == 0
+
+
+@pytest.mark.parametrize("damage", ["not json", "foreign key", "bad verdict", "other claim",
+                                    "error verdict", "bad number"])
+def test_a_damaged_cache_file_is_ignored_with_a_warning(cache_dir, damage):
+    run_checks(only=_FEW)
+    path = _cache_file(cache_dir)
+    data = json.loads(path.read_text(encoding="utf-8"))
+    rec = data["payload"]["results"]["eq6"]
+    if damage == "not json":
+        path.write_text("{", encoding="utf-8")
+    else:
+        if damage == "foreign key":
+            data["key"] = "0" * 64
+        elif damage == "bad verdict":
+            rec["verdict"] = "surely"
+        elif damage == "other claim":
+            rec["claim"] = "1 = 2"
+        elif damage == "error verdict":
+            rec["verdict"] = "error"
+        elif damage == "bad number":
+            rec["seconds"] = "__import__('os')"
+        path.write_text(json.dumps(data), encoding="utf-8")
+    with pytest.warns(CacheWarning, match="ignoring the cached results"):
+        again = run_checks(only=_FEW)
+    assert again.from_cache == 0 and again.ok
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # the rewritten file is trusted again, silently
+        assert run_checks(only=_FEW).from_cache == 2
+
+
+def test_a_failed_check_is_not_cached(cache_dir):
+    res = CheckResult("x", "c", "m", Verdict.ERROR, Verdict.HOLDS, "boom", differences=())
+    ok = CheckResult("y", "c", "m", Verdict.HOLDS, Verdict.HOLDS, "e", differences=())
+    path = check_cache.store_results("k" * 64, {"x": res, "y": ok}, expected_file="e.toml")
+    assert set(json.loads(path.read_text())["payload"]["results"]) == {"y"}
+
+
+def test_cached_results_keep_the_latex_the_report_shows(cache_dir):
+    from dsclab.verify.report.notebook import check_record
+    fresh = run_checks(only=["eq14-h2"], cache=False).results[0]
+    run_checks(only=["eq14-h2"])
+    cached = run_checks(only=["eq14-h2"]).results[0]
+    assert isinstance(cached, check_cache.CachedCheckResult)
+    want, got = check_record(fresh), check_record(cached)
+    want.pop("seconds"), got.pop("seconds")
+    assert got == want and "condition_latex" in got

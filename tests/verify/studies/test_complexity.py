@@ -80,3 +80,35 @@ def test_plot_labels_every_axis_with_its_unit(table):
     for ax in fig.axes[:3]:       # timing=False: the time panel says it is not measured
         colours = {ln.get_color() for ln in ax.get_lines()}
         assert len(colours) == 2
+
+
+def test_sizes_are_cached_by_the_symbolic_source(tmp_path, monkeypatch):
+    """A second run reads the sizes (ns/call is measured each time); a damaged file is
+    ignored with a warning, an edited symbolic source gives a new key."""
+    import shutil
+
+    from dsclab.design.compile import CacheWarning
+    from dsclab.verify.studies import complexity as cx
+    from dsclab.verify.studies import result_cache
+    monkeypatch.setenv("DSCLAB_CACHE_DIR", str(tmp_path / "cache"))
+    root = tmp_path / "src"
+    for pkg in result_cache.FINGERPRINT_PACKAGES:
+        shutil.copytree(result_cache._ROOT / pkg, root / pkg,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(result_cache, "_ROOT", root)
+    first = complexity(timing=False, levels=(1,))
+    measured = []
+    real = cx.measure_chain
+    monkeypatch.setattr(cx, "measure_chain", lambda *a, **k: measured.append(a) or real(*a, **k))
+    assert cx.complexity(timing=False, levels=(1,)) == first and measured == []
+    path, = (tmp_path / "cache" / "results").glob("complexity-*.json")
+    data = json.loads(path.read_text())
+    data["payload"]["rows"][0]["output_ops"] = -3
+    path.write_text(json.dumps(data))
+    with pytest.warns(CacheWarning, match="not a count"):
+        assert cx.complexity(timing=False, levels=(1,)) == first
+    assert len(measured) == 2
+    with open(root / "symbolic" / "controller.py", "a", encoding="utf-8") as fh:
+        fh.write("\n# an edit\n")
+    cx.complexity(timing=False, levels=(1,))
+    assert len(measured) == 4
