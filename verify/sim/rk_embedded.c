@@ -398,7 +398,9 @@ static int dp_run(dp_ctx* c, const casadi_real* x0, const casadi_real* q, const 
     }
     if (Yout) {   /* outputs at t_k, from the state or the dense output */
       const casadi_real* xs = y;
-      if (have_dense && tk < t) {
+      if (Xout && k > 0) {
+        xs = Xout + DP_NX * (k - 1);   /* the state at t_k, interpolated once (below) */
+      } else if (have_dense && tk < t) {
         casadi_real th = (tk - t_old) / h_done;
         dp_interp(th < 0 ? 0 : (th > 1 ? 1 : th), R, ys);
         xs = ys;
