@@ -391,9 +391,10 @@ def check_study(scenario, runs: float, *, field: str, workers: int = 1,
 def check_gradient(scenario, *, blocks: int = 1) -> int:
     """Refuse a reverse-mode gradient through a run whose tape would exceed the memory budget.
 
-    Each of the ``blocks`` mapped adjoint sweeps holds the run's inputs (3 rows)
-    and, at most, the state and metric accumulator of every step (18 + 16 rows),
-    8 bytes each.  Returns the steps of the run.
+    The forward pass keeps the 18 states before every step (the checkpoints), the
+    reverse pass one chunk's 3 rows of inputs at a time and, per block of adjoint
+    directions, about 3.2 MB of buffers (measured 16.2 MB for the paper's 60 s with
+    2 blocks; this estimate gives 16.5 MB).  Returns the steps of the run.
 
     Examples
     --------
@@ -403,10 +404,13 @@ def check_gradient(scenario, *, blocks: int = 1) -> int:
     """
     opts = scenario.simulation
     steps = n_steps(opts.duration, opts.dt, field=STEP_FIELD)
-    rows = 3 + 18 + 16
-    check_memory(max(1, blocks) * rows * 8.0 * (steps + 1), field=STEP_FIELD,
+    rows = 18 + 3                     # checkpoints (state before every step) + E's slices
+    per_block = 400_000               # doubles: one reverse chunk's buffers (K <= 1000 steps)
+    check_memory(8.0 * (rows * (steps + 1) + per_block * max(1, blocks)), field=STEP_FIELD,
                  what="the gradient's tape",
-                 detail=f"{max(1, blocks)} sweeps x {steps + 1:.3g} samples x {rows} rows x 8 B")
+                 detail=f"{steps + 1:.3g} samples x {rows} rows x 8 B of checkpoints, plus "
+                        f"{max(1, blocks)} blocks x {8 * per_block / 1e6:.1f} MB of reverse "
+                        "buffers")
     check_seconds(steps * SECONDS_PER_STEP["batch"] * 10 * max(1, blocks), field=STEP_FIELD,
                   detail=f"{steps:.3g} steps, forward and reverse")
     return steps

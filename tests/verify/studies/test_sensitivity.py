@@ -43,7 +43,7 @@ T0 = 5.0
 
 @pytest.fixture(scope="module")
 def short():
-    return Scenario.load("paper").with_simulation(duration=10.0)
+    return Scenario.load("paper").with_simulation(duration=10.0, integrator="rk4")
 
 
 @pytest.fixture(scope="module")

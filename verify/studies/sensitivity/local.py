@@ -7,10 +7,13 @@ the control energy, the final estimates â1..â4) with respect to every gain
 the whole compiled rollout of :mod:`dsclab.verify.sim.batch`.  The metrics are
 written in CasADi as functions of the final accumulator (rms =
 √(∫S²/(T − T0)), energy and â read off it), so the Jacobian ∂J/∂p of all
-metrics comes from adjoint sweeps of :data:`ADJOINT_BLOCK` directions each,
-run in parallel threads (8 metrics: two sweeps of 4).  One sweep returns the
-derivative with respect to all 40 entries of ``q = (phys, gains, dt)`` at
-once, so physical parameters cost nothing extra.  The result is reported as
+metrics comes from one forward pass that keeps the state before every step
+(the checkpoints, 144 B per step) and reverse passes of :data:`ADJOINT_BLOCK`
+directions each over them, last step first, in parallel threads (8 metrics: two
+blocks of 4; :func:`~dsclab.verify.sim.batch.compiled_gradient`): no step is
+integrated twice.  One reverse pass returns the derivative with respect to all
+40 entries of ``q = (phys, gains, dt)`` at once, so physical parameters cost
+nothing extra.  The result is reported as
 normalized sensitivities ∂ln J/∂ln p = (p/J)·∂J/∂p (a 1 % larger p changes
 J by about that many per cent), as a table and a tornado plot.  The
 gradients agree with central finite differences of the same rollout to a
@@ -50,12 +53,12 @@ import casadi as ca
 import numpy as np
 
 from ....design.errors import ScenarioError
-from ....design.functions import N_P, N_X
+from ....design.functions import N_P, N_X, X_LAYOUT
 from ....design.outdir import prepare_output_dir
 from ....design.params import Gains, PhysicalParams
 from ....design.scenario import Scenario
 from ....design.usertext import mpl_literal
-from ...sim.batch import BatchRunner, compiled_chunk, default_workers
+from ...sim.batch import GRADIENT_SLOTS, BatchRunner, compiled_gradient, default_workers
 from ...sim.budget import check_gradient
 from ...sim.errors import DivergenceError
 from ...sim.metrics import _A, N_ACC, SMOOTH_METRICS, MetricOptions, with_unit
@@ -64,7 +67,7 @@ from .common import _check_metrics, _metric_options, check_batchable
 __all__ = ["ADJOINT_BLOCK", "ZERO_ATOL", "LocalSensitivity", "local_sensitivity", "metric_expressions",
            "report_summary"]
 
-#: Adjoint directions per reverse sweep (the compiled chunk carries ``adj1`` and ``adj4``).
+#: Adjoint directions per reverse pass (the gradient library carries reverse chunks of 1 and 4).
 ADJOINT_BLOCK = 4
 #: A normalized sensitivity |∂ln J/∂ln p| at most this counts as zero (round-off of the
 #: adjoint sweep is ~1e-12 relative; a 1 % change of p then moves J by < 1e-11).
@@ -106,34 +109,58 @@ def metric_expressions(a, span, metrics: Sequence[str] = SMOOTH_METRICS):
     return ca.vertcat(*out) if not isinstance(a, np.ndarray) else np.array(out, dtype=float)
 
 
-def _adjoint_chunk(schedule, controller, K: int) -> ca.Function:
-    """The batch runner's chunk compiled with its reverse derivatives for 1 and 4 directions."""
-    return compiled_chunk(schedule, controller, K, adjoints=(1, ADJOINT_BLOCK))
-
-
 @lru_cache(maxsize=8)
 def _sweep_function(schedule, controller, n_steps: int, K: int, metrics: tuple, blocks: int,
                     threads: int) -> ca.Function:
     """``sweep(X0, a0, q, E, mp, span, S[m×B·blocks]) -> (J, bad, t_bad, Sᵀ ∂J/∂q [40×B·blocks])``.
 
-    One reverse sweep of B = :func:`_block` directions per block, the blocks
-    mapped over ``threads`` threads (inputs but ``S`` are broadcast).
+    One forward pass that keeps the state before every step (the checkpoints,
+    :func:`~dsclab.verify.sim.batch.checkpoint_bytes`), then one reverse pass of
+    B = :func:`_block` directions per block over the checkpoints in reverse time
+    order, the blocks in ``threads`` parallel threads chunk by chunk: no step is
+    integrated twice (each reverse step re-evaluates its own step in registers).
     """
-    chunk = _adjoint_chunk(schedule, controller, K)
+    grad = compiled_gradient(schedule, controller, K)
+    B = _block(len(metrics))
     X0, a0 = ca.MX.sym("X0", N_X), ca.MX.sym("a0", N_ACC)
     q, E = ca.MX.sym("q", N_P + 1), ca.MX.sym("E", 3, n_steps)
     mp, span = ca.MX.sym("mp", 3), ca.MX.sym("span")
+    S = ca.MX.sym("S", len(metrics), B * blocks)
     n = n_steps // K
-    _, ae = chunk.mapaccum("chunks", n, [0, 1], [0, 1])(X0, a0, ca.repmat(q, 1, n), E,
-                                                         ca.repmat(mp, 1, n))
-    a = ae[:, -1]
-    J = metric_expressions(a, span, metrics)
-    S = ca.MX.sym("S", len(metrics), _block(len(metrics)))
-    G = ca.jtimes(J, q, S, True)   # reverse mode: Jᵀ S, ADJOINT_BLOCK directions in one sweep
-    fn = ca.Function("sensitivity_sweep", [X0, a0, q, E, mp, span, S],
-                     [J, a[_A["bad"]], a[_A["t_bad"]], G],
-                     ["X0", "a0", "q", "E", "mp", "span", "S"], ["J", "bad", "t_bad", "G"])
-    return fn if blocks == 1 else fn.map(blocks, "thread", threads)
+    # chunk by chunk, each keeping its own checkpoints (a mapaccum would copy them once
+    # per level of its nesting)
+    X, a, checkpoints = X0, a0, []
+    for c in range(n):
+        X, a, Xc = grad.forward(X, a, q, E[:, c * K:(c + 1) * K], mp)
+        checkpoints.append(Xc)
+    a_sym, span_sym = ca.MX.sym("a", N_ACC), ca.MX.sym("span")
+    J_sym = metric_expressions(a_sym, span_sym, metrics)
+    seeds = ca.Function("metric_seeds", [a_sym, span_sym, S],
+                        [J_sym, ca.jtimes(J_sym, a_sym, S, True)])
+    J, seed = seeds(a, span, S)                       # seed: the adjoint of the final accumulator
+    ahat = list(range(_A["ahat"].start, _A["ahat"].stop))
+    # â at the end is the final state's â: its adjoint seeds the state; the sums' adjoints
+    # (GRADIENT_SLOTS) stay constant through the run
+    lam = ca.vertcat(ca.MX.zeros(X_LAYOUT["ahat"].start, B * blocks), seed[ahat, :],
+                     ca.MX.zeros(N_X - X_LAYOUT["ahat"].stop, B * blocks))
+    C = seed[list(GRADIENT_SLOTS), :]
+    W = ca.vertcat(lam, ca.MX.zeros(N_P + 1, B * blocks))
+    W = ca.horzcat(*[ca.vec(W[:, j * B:(j + 1) * B]) for j in range(blocks)])
+    rev = grad.reverse[B]
+    per_chunk = rev
+    if blocks > 1:      # the blocks of directions in parallel threads, chunk by chunk
+        mapped = rev.map(blocks, "thread", threads)
+        args = [ca.MX.sym("W", rev.size1_in(0), blocks), ca.MX.sym("X", N_X, K),
+                ca.MX.sym("q", N_P + 1), ca.MX.sym("E", 3, K), ca.MX.sym("mp", 3),
+                ca.MX.sym("C", len(GRADIENT_SLOTS), B * blocks)]
+        per_chunk = ca.Function("reverse_blocks", args, [mapped(*args)])   # broadcasts X, E
+    # last chunk first, each reading its own checkpoints (no reversed copy of the run)
+    for c in range(n - 1, -1, -1):
+        W = per_chunk(W, checkpoints[c], q, E[:, c * K:(c + 1) * K], mp, C)
+    G = ca.horzcat(*[ca.reshape(W[:, j], N_X + N_P + 1, B)[N_X:, :] for j in range(blocks)])
+    return ca.Function("sensitivity_sweep", [X0, a0, q, E, mp, span, S],
+                       [J, a[_A["bad"]], a[_A["t_bad"]], G],
+                       ["X0", "a0", "q", "E", "mp", "span", "S"], ["J", "bad", "t_bad", "G"])
 
 
 def _block(m: int) -> int:
@@ -418,8 +445,8 @@ def local_sensitivity(scenario: Scenario, *, metrics: Sequence[str] = SMOOTH_MET
 def report_summary(scenario: Scenario) -> str:
     """A few lines for the derivation report: the local sensitivity table of ``scenario``.
 
-    One gradient of every smooth metric w.r.t. every gain (about 10 rollouts'
-    worth of time); the global methods are left to ``dsclab sensitivity``.
+    One gradient of every smooth metric w.r.t. every gain (about 6 to 8 rollouts'
+    worth of time on 2 cores); the global methods are left to ``dsclab sensitivity``.
     """
     if isinstance(scenario, (str, Path)):
         scenario = Scenario.load(scenario)
