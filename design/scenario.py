@@ -345,8 +345,8 @@ class SimulationOptions:
     integrator: str = "auto"
     discretization: str = "continuous"
     max_abs: float = 1e6
-    rtol: float = 1e-10
-    atol: float = 1e-12
+    rtol: float = 1e-9
+    atol: float = 1e-11
 
     def __post_init__(self):
         for name in ("duration", "dt", "max_abs", "rtol", "atol"):
