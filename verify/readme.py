@@ -223,7 +223,8 @@ def _remark5(out: Path) -> str:
     c, runs = d["counts"], d["runs"]
     head = (", ".join(f"{n} {k}" for k, n in c.items()) + f" ({sum(runs.values())} runs: "
             + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in runs.items())
-            + f"; errors are means ± sd over {len(d['seeds'])} disturbance seeds; a run fails "
+            + f"; swept on seed {d['seeds'][0]}, the stated errors are means ± sd over "
+              f"{len(d['seeds'])} disturbance seeds; a run fails "
               f"when it diverges or max |u| > {_g(d['u_limit'])} V). Verdicts contradicted by "
               f"their own data: {len(d['contradictions'])}.")
     lines = ["| gain | Remark 5 | verdict | up to (bracket) | smallest error (at) | error at "
@@ -286,7 +287,13 @@ def _timings(out: Path) -> str:
     meta = _load(out, "paper.json")
     lines = ["| step | time (s) |", "|---|---|"]
     lines += [f"| {s['name']} | {s['seconds']:.1f} |" for s in meta["steps"]]
-    lines.append(f"| **total** | **{meta['seconds']:.1f}** |")
+    jobs = meta.get("jobs", 1)
+    if jobs > 1:  # the steps overlapped: their sum is not the job's time
+        lines.append(f"| sum of the steps ({jobs} processes) | "
+                     f"{meta.get('steps_seconds', meta['seconds']):.1f} |")
+        lines.append(f"| **total (wall time)** | **{meta['seconds']:.1f}** |")
+    else:
+        lines.append(f"| **total** | **{meta['seconds']:.1f}** |")
     return f"`dsclab paper`, {_measured(out)}:\n\n" + "\n".join(lines)
 
 
