@@ -84,12 +84,8 @@ def chunk_size(n_steps: int, *, target: int = 1000) -> int:
     return 1
 
 
-def _chunk_metrics_fn(schedule, controller, K: int) -> ca.Function:
-    """``chunk(X0, a0, q, E[3×K], mp) -> (X_end, a_end)``: K RK4 steps and their metrics.
-
-    One SX function advances the state and the accumulator together, so the
-    samples never leave registers (no K-column trajectory is stored).
-    """
+def _fused_step(schedule, controller, K: int) -> ca.Function:
+    """``step_metrics(Z[18+N_ACC], q, e, mp) -> Z_next``: one RK4 step and its metric update (SX)."""
     step = Rollout.build(schedule, chunk=K, controller=controller, force_vm=True).step_fn
     Z = ca.SX.sym("Z", N_X + N_ACC)
     q = ca.SX.sym("q", N_P + 1)
@@ -97,8 +93,17 @@ def _chunk_metrics_fn(schedule, controller, K: int) -> ca.Function:
     mp = ca.SX.sym("mp", 3)
     X_next, Y = step(Z[:N_X], q, e)
     a_next = accumulator_step()(Z[N_X:], X_next, Y, e[0], q[N_P], mp)
-    fused = ca.Function("step_metrics", [Z, q, e, mp], [ca.vertcat(X_next, a_next)],
-                        {"cse": True})
+    return ca.Function("step_metrics", [Z, q, e, mp], [ca.vertcat(X_next, a_next)],
+                       {"cse": True})
+
+
+def _chunk_metrics_fn(schedule, controller, K: int) -> ca.Function:
+    """``chunk(X0, a0, q, E[3×K], mp) -> (X_end, a_end)``: K RK4 steps and their metrics.
+
+    One SX function advances the state and the accumulator together, so the
+    samples never leave registers (no K-column trajectory is stored).
+    """
+    fused = _fused_step(schedule, controller, K)
     Z0 = ca.MX.sym("Z0", N_X + N_ACC)
     qm = ca.MX.sym("q", N_P + 1)
     E = ca.MX.sym("E", 3, K)
@@ -208,15 +213,7 @@ def compiled_gradient(schedule, controller, K: int, *,
     >>> g.forward.size_out(2), g.reverse[4].size_in(0), sorted(g.reverse)
     ((18, 1000), (232, 1), [1, 4])
     """
-    step = Rollout.build(schedule, chunk=K, controller=controller, force_vm=True).step_fn
-    Z = ca.SX.sym("Z", N_X + N_ACC)
-    q = ca.SX.sym("q", N_P + 1)
-    e = ca.SX.sym("e", 3)
-    mp = ca.SX.sym("mp", 3)
-    X_next, Y = step(Z[:N_X], q, e)
-    a_next = accumulator_step()(Z[N_X:], X_next, Y, e[0], q[N_P], mp)
-    fused = ca.Function("step_metrics", [Z, q, e, mp], [ca.vertcat(X_next, a_next)],
-                        {"cse": True})
+    fused = _fused_step(schedule, controller, K)
     X0, a0 = ca.MX.sym("X0", N_X), ca.MX.sym("a0", N_ACC)
     qm, mpm = ca.MX.sym("q", N_P + 1), ca.MX.sym("mp", 3)
     E = ca.MX.sym("E", 3, K)
