@@ -144,6 +144,7 @@ def remark5_figure(study):
            else "not refined")
     fig.suptitle(f"Remark 5 by simulation ({mpl_literal(study.scenario)}): increasing k, γ and "
                  f"decreasing τ, σ should reduce the rms position error after {study.t0:g} s "
-                 f"(mean of {k} disturbance seed{'s' if k > 1 else ''}, {tol}; "
+                 f"(curves: seed {study.seeds[0]}; stated values: mean of {k} seed"
+                 f"{'s' if k > 1 else ''}; {tol}; "
                  "k, γ, σ in the paper's units)")
     return fig
