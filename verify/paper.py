@@ -96,7 +96,7 @@ def _step_simulate(ctx: PaperContext) -> None:
             f"{key:10s}: {errors}; max |u| {s['max_abs_u']:.2f} V at t = "
             f"{s['t_max_abs_u']:.3g} s{late}; final ahat "
             + ", ".join(f"{a:.4g}" for a in s["final_ahat"])
-            + f"  ({s['run_seconds']:.3f} s)")
+            + f"  ({s.get('integrator', '?')}, {s['run_seconds']:.3f} s)")
 
 
 def _step_compare(ctx: PaperContext) -> None:
