@@ -98,6 +98,7 @@ def test_the_comparison_step_flags_panels_and_skips_other_manoeuvres(tmp_path):
 # --------------------------------------------------------------------------------------
 
 import json  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 
 import pytest  # noqa: E402
@@ -127,11 +128,22 @@ def _fake_steps(fail: str | None = None):
     return steps
 
 
-needs_fork = pytest.mark.skipif(paper_mod._start_method() != "fork",
+needs_fork = pytest.mark.skipif(not sys.platform.startswith("linux"),
                                 reason="the stand-in steps reach the workers by fork only")
 
 
+@pytest.fixture
+def _fork_workers(monkeypatch):
+    """The stand-in steps are monkeypatched here, so workers must be forked from this process.
+
+    ``_start_method`` falls back to spawn when another thread runs (an earlier test may have
+    left one), and spawned workers would import the real steps: force fork for these tests.
+    """
+    monkeypatch.setattr(paper_mod, "_start_method", lambda: "fork")
+
+
 @needs_fork
+@pytest.mark.usefixtures("_fork_workers")
 def test_parallel_steps_keep_the_order_of_the_steps(tmp_path, monkeypatch):
     monkeypatch.setattr(paper_mod, "PAPER_STEPS", _fake_steps())
     result = paper_mod.run_paper(Scenario.load("paper"), tmp_path, jobs=2)
@@ -156,6 +168,7 @@ def test_one_job_runs_in_this_process_with_the_plain_table(tmp_path, monkeypatch
 
 
 @needs_fork
+@pytest.mark.usefixtures("_fork_workers")
 def test_an_error_in_a_worker_is_raised_here_as_the_same_type(tmp_path, monkeypatch):
     monkeypatch.setattr(paper_mod, "PAPER_STEPS", _fake_steps(fail="measure Remark 3 (complexity)"))
     with pytest.raises(ScenarioError) as info:
@@ -203,6 +216,7 @@ def test_an_exception_travels_with_its_class_and_attributes():
 
 
 @needs_fork
+@pytest.mark.usefixtures("_fork_workers")
 def test_a_failing_step_stops_the_workers_still_running(tmp_path, monkeypatch):
     """The same path as a Ctrl-C (any exception in the main job): no worker is left behind."""
     from dsclab.design.compile import process_alive

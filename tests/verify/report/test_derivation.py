@@ -32,6 +32,7 @@ def _section_iv(scenario: Scenario, capsys) -> str:
     exec(setup.split("scenario = Scenario.load(SCENARIO)")[0], ns)   # the imports
     ns["scenario"] = scenario
     ns["outputs"] = StudyOutputs(None, scenario=scenario.name)   # no dsclab paper outputs
+    ns["TRACES"] = None   # the notebook's parameter: no runs handed over, simulate them
     capsys.readouterr()
     for cell in code[first:last + 1]:
         exec(cell, ns)

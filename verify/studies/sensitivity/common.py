@@ -9,7 +9,7 @@ Examples
 --------
 >>> from dsclab.design.scenario import Scenario
 >>> check_batchable(Scenario.load('paper')).simulation.integrator
-'rk4'
+'auto'
 """
 
 from __future__ import annotations
