@@ -234,6 +234,17 @@ class Disturbance:
         """Standard deviation √variance."""
         return math.sqrt(self.variance)
 
+    @property
+    def active(self) -> bool:
+        """Whether the run is disturbed at all (a kind other than ``"none"``, variance > 0).
+
+        Examples
+        --------
+        >>> Disturbance().active, Disturbance(kind="none").active, Disturbance(variance=0.0).active
+        (True, False, False)
+        """
+        return self.kind != "none" and self.variance != 0.0
+
     def __post_init__(self):
         _check_choice("disturbance.kind", self.kind, _DISTURBANCES)
         object.__setattr__(self, "variance", check_number("disturbance.variance", self.variance,

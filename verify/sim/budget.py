@@ -347,8 +347,7 @@ def check_trace(scenario) -> int:
     check_memory((steps + 1.0) * TRACE_ROWS * 8, field=STEP_FIELD, what="a trace",
                  detail=f"{steps + 1:.3g} samples x {TRACE_ROWS} rows x 8 B")
     _check_noise(scenario, 1)
-    dist = scenario.disturbance
-    name = opts.resolved(noise=dist.kind != "none" and dist.variance != 0.0)
+    name = opts.resolved(noise=scenario.disturbance.active)
     cost = SECONDS_PER_STEP.get(name, SECONDS_PER_STEP["rk4"])
     check_seconds(steps * cost, field=STEP_FIELD,
                   detail=f"{steps:.3g} steps x {cost:g} s with {name}")

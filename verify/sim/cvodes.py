@@ -303,7 +303,7 @@ def cvodes_chunks(scenario: Scenario, p: np.ndarray, t: np.ndarray, X: np.ndarra
     opts, dist = scenario.simulation, scenario.disturbance
     rhs = compiled_rhs(scenario, force_vm=force_vm)[0]
     jumps = [j[0] for j in scenario.reference.jumps()]
-    noisy = dist.kind != "none" and dist.variance != 0.0
+    noisy = dist.active
     n = t.size - 1
     if noisy:
         seg = segments(t, hold=dist.hold, jumps=jumps)

@@ -126,9 +126,8 @@ def resolve_integrator(scenario: Scenario, *, controller_lib: bool = False,
     >>> resolve_integrator(Scenario.load('paper-noise-free'), native=False)
     'rk4'
     """
-    dist = scenario.disturbance
-    noise = dist.kind != "none" and dist.variance != 0.0
-    name = scenario.simulation.resolved(noise=noise, controller_lib=controller_lib)
+    name = scenario.simulation.resolved(noise=scenario.disturbance.active,
+                                        controller_lib=controller_lib)
     if name == "adaptive" and scenario.simulation.integrator == "auto" and not native:
         return "rk4"
     return name
@@ -199,12 +198,15 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     integrator = resolve_integrator(scenario, controller_lib=controller_lib is not None)
     if integrator == "adaptive":
         integ = adaptive_for(scenario, chunk=chunk, force_vm=force_vm)
+        # the same rule once it is known whether the driver is compiled C
+        integrator = resolve_integrator(scenario, controller_lib=controller_lib is not None,
+                                        native=integ.native)
         if not integ.native:
-            if opts.integrator != "auto":
+            if integrator == "adaptive":
                 raise ScenarioError("simulation.integrator", '"rk4", "cvodes" or "auto" without '
                                     "a C compiler (the adaptive integrator exists only as "
                                     "compiled C)", opts.integrator)
-            integ, integrator = None, "rk4"
+            integ = None   # "auto" without compiled C: resolved to rk4 above
     meta = {"scenario": scenario.name, "integrator": integrator,
             "integrator_requested": opts.integrator, "dt": dt,
             "discretization": opts.discretization, "controller": scenario.controller.kind,

@@ -394,7 +394,7 @@ def seed_values(scenario: Scenario, seeds: int = 1) -> tuple[tuple[int, ...], st
         raise SweepError("--seeds", "a positive integer", seeds)
     dist = scenario.disturbance
     s0 = int(dist.seed)
-    if dist.kind != "none" and dist.variance != 0.0:
+    if dist.active:
         check_runs(seeds, field="--seeds")
         if s0 + int(seeds) - 1 > MAX_SEED:
             raise SweepError("--seeds", f"seeds up to 2**63 - 1 (the scenario's seed is {s0})",
