@@ -105,6 +105,7 @@ import pytest  # noqa: E402
 
 from dsclab.design.errors import ScenarioError  # noqa: E402
 from dsclab.verify import paper as paper_mod  # noqa: E402
+from dsclab.verify.paper_steps import report_traces  # noqa: E402
 
 
 def _fake_steps(fail: str | None = None):
@@ -198,7 +199,7 @@ def test_the_report_gets_exactly_the_runs_of_its_own_scenario(tmp_path, noise):
     for key in ("noise", "noise-free", "backstepping"):
         ctx.runs[key] = None
         ctx.files[f"{key}/trace"] = tmp_path / key / "trace.npz"
-    got = paper_mod._report_traces(ctx)
+    got = report_traces(ctx)
     if noise:   # the report's runs are the main job's noisy DSC and backstepping runs
         assert got == {"dsc": tmp_path / "noise" / "trace.npz",
                        "backstepping": tmp_path / "backstepping" / "trace.npz"}

@@ -1,0 +1,238 @@
+"""The steps of ``dsclab paper`` (:mod:`dsclab.verify.paper`): each reads and extends a :class:`PaperContext`.
+
+Each step is one study of the main job; :data:`dsclab.verify.paper.PAPER_STEPS`
+lists them in order, :data:`~dsclab.verify.paper.PAPER_DEPENDS` says what each
+needs from the steps before it.
+
+Examples
+--------
+>>> from dsclab.design.scenario import Scenario
+>>> ctx = PaperContext(scenario=Scenario.paper(), out=Path("out"), progress=False)
+>>> ctx.runs, ctx.check_records
+({}, None)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..design.scenario import BATCH_INTEGRATORS, Scenario
+from .run import RunResult, run_simulation, write_json
+
+__all__ = ["PaperContext", "paper_sweep_step", "paper_remark5_step", "paper_report_step",
+           "report_traces"]
+
+
+@dataclass
+class PaperContext:
+    """What the steps of the main job share."""
+
+    scenario: Scenario
+    out: Path
+    progress: bool
+    runs: dict[str, RunResult] = field(default_factory=dict)
+    files: dict[str, Path] = field(default_factory=dict)
+    lines: list[str] = field(default_factory=list)
+    #: the check step's results as records (what the report shows), None before it ran
+    check_records: list[dict] | None = None
+
+
+def _step_simulate(ctx: PaperContext) -> None:
+    base = ctx.scenario.with_controller(kind="dsc")
+    runs = (("noise", base.with_noise(True)), ("noise-free", base.with_noise(False)),
+            ("backstepping", base.with_noise(True).with_controller(kind="backstepping")))
+    for key, scen in runs:
+        ctx.runs[key] = run_simulation(scen, ctx.out / key, progress=ctx.progress, figures=False)
+        ctx.files.update({f"{key}/{k}": v for k, v in ctx.runs[key].files.items()})
+    from .report.figures import save_figures
+    ctx.files.update(save_figures(ctx.runs["noise"].trace, ctx.out, scenario=ctx.scenario,
+                                  other=ctx.runs["noise-free"].trace, other_label="noise-free",
+                                  backstepping=ctx.runs["backstepping"].trace))
+    for key, run in ctx.runs.items():
+        s = run.summary
+        if s["S11"]["rms"] is None:   # the run ends before t_settle: no tracking window
+            errors = (f"no rms after {s['t_settle']:g} s (the run ends at "
+                      f"{run.trace.t[-1]:g} s)")
+        else:
+            errors = (f"S11 rms {s['S11']['rms']:.4f} m, S12 rms {s['S12']['rms']:.4f} m, "
+                      f"Sbar13 rms {s['Sbar13']['rms']:.4f} rad after {s['t_settle']:g} s")
+        late = ("" if s.get("max_abs_u_late") is None else
+                f" (after {s['t_settle']:g} s: {s['max_abs_u_late']:.2f} V at "
+                f"t = {s['t_max_abs_u_late']:.2f} s)")
+        ctx.lines.append(
+            f"{key:10s}: {errors}; max |u| {s['max_abs_u']:.2f} V at t = "
+            f"{s['t_max_abs_u']:.3g} s{late}; final ahat "
+            + ", ".join(f"{a:.4g}" for a in s["final_ahat"])
+            + f"  ({s.get('integrator', '?')}, {s['run_seconds']:.3f} s)")
+
+
+def _step_compare(ctx: PaperContext) -> None:
+    from .report.paper_data import compare, compares_with_paper
+    texts, data = [], {}
+    if not compares_with_paper(ctx.scenario):
+        # the digitized curves belong to another manoeuvre: distances to them mean nothing
+        for key in ctx.runs:
+            texts.append(f"# {key}: not compared: the scenario does not track the paper's "
+                         "reference from the paper's initial state\n")
+            data[key] = None
+    for key, run in ctx.runs.items():
+        if key in data:
+            continue
+        cmp = compare(run.trace, controller="backstepping" if key == "backstepping" else "dsc")
+        data[key] = {"panels": cmp.to_dict(), "flagged": [r.panel for r in cmp.flagged()],
+                     "summary": cmp.summary_line()}
+        texts.append(f"# {key} run vs the paper's digitized curves\n{cmp.to_text()}\n")
+    (ctx.out / "comparison.txt").write_text("\n".join(texts), encoding="utf-8")
+    ctx.files["comparison.txt"] = ctx.out / "comparison.txt"
+    ctx.files["comparison.json"] = write_json(ctx.out / "comparison.json", data)
+    ctx.lines.append("")
+    ctx.lines.append(texts[0].rstrip())
+
+
+def _step_check(ctx: PaperContext) -> None:
+    from .studies.check_cache import record_of_result
+    from .studies.checks import run_checks
+    report = run_checks()
+    ctx.check_records = [record_of_result(r) for r in report.results]
+    (ctx.out / "checks.txt").write_text(report.to_table() + "\n", encoding="utf-8")
+    (ctx.out / "checks.json").write_text(report.to_json() + "\n", encoding="utf-8")
+    ctx.files["checks.txt"] = ctx.out / "checks.txt"
+    ctx.files["checks.json"] = ctx.out / "checks.json"
+    ctx.lines.append("")
+    ctx.lines.append("# the derivation, machine-checked (dsclab check)")
+    ctx.lines.append(report.to_table().splitlines()[-1])
+    for r in report.results:
+        if r.verdict.value != "holds":
+            ctx.lines.append(f"  {r.id:<15} {r.verdict.value:<12} "
+                             + (r.condition or r.corrected or r.evidence)[:150])
+
+
+def _step_complexity(ctx: PaperContext) -> None:
+    from .studies.complexity import complexity
+    table = complexity()
+    ctx.files.update({k: v for k, v in table.write(ctx.out).items()})
+    ctx.lines.append("")
+    ctx.lines += table.to_text().splitlines()
+
+
+def _step_analyze(ctx: PaperContext) -> None:
+    from .studies.analyze import analyze_both
+    from .studies.operating_point import disturbance_text
+    # the reached point is read from the paper's run with its disturbance (DIR/noise), as in
+    # the paper; the σ-equilibrium is found at the same v_r
+    noisy = ctx.scenario.with_controller(kind="dsc").with_noise(True)
+    pair = analyze_both(noisy, trace=ctx.runs["noise"].trace, out=ctx.out,
+                        source="the paper's run noise/trace.npz, "
+                               + disturbance_text(noisy.disturbance))
+    ctx.files.update(pair.files)
+    ctx.lines.append("")
+    ctx.lines += pair.report().splitlines()
+
+
+def _step_adaptation(ctx: PaperContext) -> None:
+    from .studies.adaptation import adaptation_study
+    study = adaptation_study(ctx.scenario, progress=ctx.progress, out=ctx.out)
+    ctx.files.update(study.files)
+    ctx.lines.append("")
+    ctx.lines += study.report().splitlines()
+
+
+def paper_sweep_step(ctx: PaperContext, *, points: int = 5, factor: float = 2.0) -> None:
+    """The ``dsclab paper`` step: each gain alone over [value/factor, value·factor] (log).
+
+    ``points`` values per gain (17 gains: 85 runs of the scenario's full horizon,
+    a few seconds), into ``ctx.out / "sweep"``; adds ``sweep/results.csv``,
+    ``sweep/meta.json``, ``sweep/plots/oat_overview.png`` and ``oat_panels.png`` to
+    ``ctx.files`` and a summary to ``ctx.lines``.
+    """
+    from .studies.sweep import SweepSpec, plot_sweep, run_sweep
+    scenario = ctx.scenario.with_controller(kind="dsc")
+    ctx.lines.append("")
+    opts = scenario.simulation
+    if opts.integrator not in BATCH_INTEGRATORS or opts.discretization != "continuous":
+        ctx.lines.append("# gain sweep skipped: it needs simulation.integrator = 'rk4' or 'auto' and "
+                         "discretization = 'continuous'")
+        return
+    vary = [f"{name}=log:{v / factor!r}:{v * factor!r}:{points}"
+            for name, v in scenario.gains.to_dict().items()]
+    spec = SweepSpec.parse(vary)
+    result = run_sweep(scenario, spec, out=Path(ctx.out) / "sweep", force=True,
+                       progress=ctx.progress, plots=False)
+    plots = plot_sweep(spec, result.rows(), result.out / "plots", scenario=scenario,
+                       detail=False)
+    for p in (result.results, result.meta, *plots):
+        ctx.files[p.relative_to(ctx.out).as_posix()] = p
+    ctx.lines.append(f"# gain sweep: each gain alone from 1/{factor:g} to {factor:g} times its "
+                     f"value ({points} points, log-spaced): {result.n_runs} runs in "
+                     f"{result.seconds:.1f} s, {result.n_diverged} diverged")
+    ctx.lines += result.summary_lines()
+
+
+def _metric_options(ctx: PaperContext):
+    """The studies' metric window, as the sweep's: after 20 s, or the second half of a shorter run."""
+    from .studies.sweep import default_metric_options
+    return default_metric_options(ctx.scenario)
+
+
+def _step_sensitivity(ctx: PaperContext) -> None:
+    from .studies.sensitivity import local_sensitivity
+    local = local_sensitivity(ctx.scenario, options=_metric_options(ctx))
+    ctx.files.update(local.save(ctx.out))
+    ctx.lines.append("")
+    ctx.lines += local.report().splitlines()
+
+
+def paper_remark5_step(ctx: PaperContext, *, seeds: int = 3, refine: bool = True) -> None:
+    """The ``dsclab paper`` step: run the study into ``ctx.out`` (a ``PaperContext``).
+
+    Adds ``remark5.txt``, ``remark5.json``, ``remark5.png`` to ``ctx.files`` and
+    the report to ``ctx.lines``.  ``seeds`` and ``refine`` go to
+    :func:`~dsclab.verify.studies.remark5.remark5_study` (the main job replicates
+    over 3 disturbance seeds and refines every located value to 5 %).
+    """
+    from .studies.remark5 import remark5_study
+    study = remark5_study(ctx.scenario, out=ctx.out, progress=ctx.progress,
+                          options=_metric_options(ctx), seeds=seeds, refine=refine)
+    ctx.files.update(study.files)
+    ctx.lines.append("")
+    ctx.lines += [ln for ln in study.report().splitlines() if not ln.startswith("  wrote ")]
+
+
+def paper_report_step(ctx: PaperContext) -> None:
+    """The ``dsclab paper`` step: build the report into ``ctx.out`` (a ``PaperContext``).
+
+    Adds ``derivation.ipynb`` and ``derivation.html`` to ``ctx.files`` and a
+    line to ``ctx.lines``.
+    """
+    from .report.build import build_report
+    result = build_report(ctx.scenario, ctx.out, progress=ctx.progress, force=True,
+                          traces=report_traces(ctx),
+                          checks=getattr(ctx, "check_records", None))
+    ctx.files.update({p.name: p for p in result.files.values()})
+    ctx.lines.append("")
+    ctx.lines.append(f"# the derivation report ({result.seconds:.1f} s): "
+                     + ", ".join(p.name for p in result.files.values()))
+
+
+def report_traces(ctx: PaperContext) -> dict[str, Path]:
+    """The runs of the simulate step that are exactly the report's own runs (``trace.npz``).
+
+    The report simulates ``scenario`` with the DSC controller and with backstepping,
+    with the scenario's own disturbance; the main job's ``noise`` (or ``noise-free``)
+    and ``backstepping`` runs are those when the scenario's disturbance is on (off).
+    """
+    dsc = ctx.scenario.with_controller(kind="dsc")
+    base = ctx.scenario.with_controller(kind="dsc")
+    made = {"noise": base.with_noise(True), "noise-free": base.with_noise(False),
+            "backstepping": base.with_noise(True).with_controller(kind="backstepping")}
+    wanted = {"dsc": dsc, "backstepping": dsc.with_controller(kind="backstepping")}
+    out = {}
+    runs, files = getattr(ctx, "runs", {}), getattr(ctx, "files", {})
+    for key, scen in wanted.items():
+        for run_key, made_scen in made.items():
+            trace_file = files.get(f"{run_key}/trace")
+            if made_scen == scen and run_key in runs and trace_file is not None:
+                out[key] = trace_file
+                break
+    return out
