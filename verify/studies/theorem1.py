@@ -16,6 +16,9 @@ evaluates each piece with the scenario's numbers:
 - the smallest ε: :func:`~dsclab.symbolic.stability.epsilon` with δ3, δ4 → 0;
 - min over V = μ and t of μ − V_p = μ·min(1, k1 v_min²/√(1 + 2rμk1²v_min²)).
 
+The symbolic pieces are lambdified once (:func:`compiled`), so a call costs a few
+milliseconds once warm (an optimization loop can call it).
+
 These are necessary conditions.  "not covered" (``Verdict.REFUTED``) names every
 one that fails.  When all hold the run is covered *if* ‖Ξ1‖ ≤ p1 on A1 and
 ‖Ξ2‖ ≤ p2 on A2 with p1, p2 small enough for the reported margin
@@ -33,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import sympy as sp
@@ -45,13 +49,44 @@ from ...symbolic.checking import Verdict
 from ...symbolic.compact_sets import V_R_MAX, threshold
 from ...symbolic.dynamics import eq2_m11, eq2_m12
 from ...symbolic.lyapunov import a1, a2, a3, a4, eq34_V1, eq35_V2
-from ...symbolic.lyapunov import unknown_constants as lyapunov_constants
-from ...symbolic.stability import (delta3, delta4, epsilon, k2s, k3s, k4s, k5s, tau2s, tau3s,
-                                   zeta_bounds, a_sym)
-from ...symbolic.symbols import (GAINS, PHYSICAL, ahat1, ahat2, ahat3, ahat4, k1, m11, m12, r)
+from ...symbolic.stability import (
+    a_sym,
+    delta3,
+    delta4,
+    epsilon,
+    k2s,
+    k3s,
+    k4s,
+    k5s,
+    tau2s,
+    tau3s,
+    zeta_bounds,
+)
+from ...symbolic.symbols import (
+    GAINS,
+    PHYSICAL,
+    ahat1,
+    ahat2,
+    ahat3,
+    ahat4,
+    k1,
+    m11,
+    m12,
+)
 
-__all__ = ["V0Term", "Theorem1Report", "theorem1_for_scenario", "unknown_constants",
-           "reference_speed_range"]
+__all__ = [
+    "ZETA_LABELS",
+    "Constants",
+    "Theorem1Report",
+    "V0Term",
+    "compiled",
+    "constants",
+    "mu_minus_vp",
+    "reference_speed_range",
+    "theorem1_for_scenario",
+    "unknown_constants",
+    "v0_terms",
+]
 
 _S1 = (sg.S11, sg.S12, sg.S13)
 _AHAT = (ahat1, ahat2, ahat3, ahat4)
@@ -94,6 +129,8 @@ class Theorem1Report:
         admissible ζ (with each entry of the min), the smallest ε.
     mu_range
         (lo, hi) of the levels μ meeting the necessary conditions, or None.
+    M_m, L_aM
+        λ_min(M⁻¹NK_T) and max(l_a1, l_a2), the constants of ζ's min.
     """
 
     scenario: str
@@ -111,6 +148,8 @@ class Theorem1Report:
     mu_range: tuple[float, float] | None = None
     mu: float | None = None
     notes: tuple[str, ...] = field(default=())
+    M_m: float = math.nan
+    L_aM: float = math.nan
 
     @property
     def V0(self) -> float:
@@ -170,7 +209,8 @@ def unknown_constants(scenario: Scenario) -> dict[sp.Symbol, float]:
     >>> round(unknown_constants(Scenario.paper())[a4], 4)
     15.6346
     """
-    return lyapunov_constants(dict(zip(PHYSICAL, scenario.physical.vector())))
+    vals = compiled()["a"](*(float(x) for x in scenario.physical.vector()))
+    return {a: float(v) for a, v in zip((a1, a2, a3, a4), vals)}
 
 
 def reference_speed_range(scenario: Scenario) -> tuple[float, float]:
@@ -224,8 +264,132 @@ def _initial_signals(scenario: Scenario) -> dict[sp.Symbol, float]:
     return {k: float(v) for k, v in vals.items()}
 
 
-def _mu_minus_vp(mu: float, *, k1v: float, r_: float, v_min: float) -> float:
-    """min over V = μ and t of μ − V_p (check ``theorem1``: the ends of a concave function)."""
+#: Labels of ζ's entries in (39), in the order of :func:`~dsclab.symbolic.stability.zeta_bounds`.
+ZETA_LABELS = ("r k2*", "1", "(r/R) k3*", "M_m k4*", "k5*/L_a,M", "tau2*", "tau3*",
+               "sigma1 gamma1/2", "sigma2 gamma2/2", "sigma3 gamma3/2", "sigma4 gamma4/2")
+_MM, _LAM = sp.Symbol("M_m", positive=True), sp.Symbol("L_aM", positive=True)
+_STARS = (k2s, k3s, k4s, k5s, tau2s, tau3s)
+_SIGNALS = (sg.S11, sg.S12, sg.S13, sg.S21, sg.S22, sg.S31, sg.S32, sg.y21, sg.y22, sg.y31,
+            sg.y32)
+
+
+@lru_cache(maxsize=1)
+def compiled() -> dict:
+    """The symbolic pieces of this study, lambdified once (numbers in, floats out).
+
+    ``V`` (signals, â, a3, a4, physical, gains) -> (V1, V2) of (34), (35) with M's
+    entries by (2); ``mu_star`` (physical, gains, v_r,max) of eq38-p1p2 (None when h2
+    has no real zero); ``zeta`` (physical, gains, k2*..τ3*, M_m, L_a,M) -> the entries of
+    (39); ``epsilon`` (gains, δ3, δ4, a1..a4); ``M`` (physical) -> (m11, m12).
+
+    Examples
+    --------
+    >>> sorted(compiled())
+    ['M', 'V', 'a', 'epsilon', 'mu_star', 'zeta']
+    """
+    from ...symbolic.regressors import eq19_W1, eq20_W2
+    V2 = eq35_V2().subs({m11: eq2_m11(), m12: eq2_m12()})
+    args_v = [*_SIGNALS, *_AHAT, a3, a4, *PHYSICAL, *GAINS]
+    th = threshold()
+    return {
+        "V": sp.lambdify(args_v, [eq34_V1(), V2], modules="math"),
+        "mu_star": None if th.uniform is None else
+        sp.lambdify([*PHYSICAL, *GAINS, V_R_MAX], th.uniform, modules="math"),
+        "zeta": sp.lambdify([*PHYSICAL, *GAINS, *_STARS, _MM, _LAM],
+                            zeta_bounds(M_m=_MM, L_aM=_LAM), modules="math"),
+        "epsilon": sp.lambdify([*GAINS, delta3, delta4, *a_sym], epsilon(), modules="math"),
+        "M": sp.lambdify(list(PHYSICAL), [eq2_m11(), eq2_m12()], modules="math"),
+        "a": sp.lambdify(list(PHYSICAL), [a1, a2, sum(w**2 for w in eq19_W1()),
+                                          sum(w**2 for w in eq20_W2())], modules="math"),
+    }
+
+
+@dataclass(frozen=True)
+class Constants:
+    """The numbers of (39) for one scenario at p1, p2 → 0, δ3, δ4 → 0.
+
+    ``zeta_entries`` are ζ's entries with τ2* = 1/τ2 − 3/4, τ3* = 1/τ3 − 1/2 (their
+    supremum); ``epsilon_min`` is ε with δ3 = δ4 = 0.
+    """
+
+    a: dict
+    gains: dict
+    phys: dict
+    r: float
+    R: float
+    mu_star: float
+    v_min: float
+    v_max: float
+    M: tuple[tuple[float, float], tuple[float, float]]
+    M_m: float
+    L_aM: float
+    zeta_entries: tuple[tuple[str, float], ...]
+    epsilon_min: float
+
+
+def constants(scenario: Scenario) -> Constants:
+    """:class:`Constants` of ``scenario`` (the formulas of :func:`compiled`).
+
+    Examples
+    --------
+    >>> from dsclab.design.scenario import Scenario
+    >>> c = constants(Scenario.paper())
+    >>> round(c.mu_star, 6), c.v_max
+    (1.481481, 0.5)
+    """
+    fn = compiled()
+    pv = [float(x) for x in scenario.physical.vector()]
+    gv = [float(x) for x in scenario.gains.vector()]
+    phys, gains = dict(zip(PHYSICAL, pv)), dict(zip(GAINS, gv))
+    consts = unknown_constants(scenario)
+    v_min, v_max = reference_speed_range(scenario)
+    mu_star = (math.inf if fn["mu_star"] is None or v_max <= 0
+               else float(fn["mu_star"](*pv, *gv, v_max)))
+    m11v, m12v = (float(x) for x in fn["M"](*pv))
+    M = np.array([[m11v, m12v], [m12v, m11v]])
+    P = scenario.physical
+    NK = np.diag([P.n1 * P.kt1, P.n2 * P.kt2])
+    M_m = float(min(np.linalg.eigvals(np.linalg.solve(M, NK)).real))
+    L_aM = max(P.la1, P.la2)
+    G = scenario.gains
+    star = (G.k2 - 1, G.k3 - 1, G.k4 - 7 / 4, G.k5 - 1 / 2, 1 / G.tau2 - 3 / 4, 1 / G.tau3 - 1 / 2)
+    entries = tuple((lab, float(b)) for lab, b in
+                    zip(ZETA_LABELS, fn["zeta"](*pv, *gv, *star, M_m, L_aM)))
+    eps_min = float(fn["epsilon"](*gv, 0.0, 0.0, *(consts[a] for a in (a1, a2, a3, a4))))
+    return Constants(consts, gains, phys, float(P.r), float(P.R), mu_star, v_min, v_max,
+                     ((m11v, m12v), (m12v, m11v)), M_m, L_aM, entries, eps_min)
+
+
+def v0_terms(scenario: Scenario, c: Constants | None = None) -> tuple[V0Term, ...]:
+    """V(0) of ``scenario`` term by term (each group of (34), (35) alone, the rest at 0).
+
+    Examples
+    --------
+    >>> from dsclab.design.scenario import Scenario
+    >>> max(v0_terms(Scenario.paper()), key=lambda t: t.value).name
+    'ã4²/(2γ4)'
+    """
+    c = constants(scenario) if c is None else c
+    fn = compiled()["V"]
+    init = _initial_signals(scenario)
+    exact = {ahat1: c.a[a1], ahat2: c.a[a2], ahat3: c.a[a3], ahat4: c.a[a4]}
+    tail = [c.a[a3], c.a[a4], *c.phys.values(), *c.gains.values()]
+    terms = []
+    for name, part, syms in _GROUPS:
+        point = {**{s: 0.0 for s in _SIGNALS}, **exact, **{s: init[s] for s in syms}}
+        v1, v2 = fn(*(point[s] for s in _SIGNALS), *(point[s] for s in _AHAT), *tail)
+        terms.append(V0Term(name, part, float(v1 if part == "V1" else v2)))
+    return tuple(terms)
+
+
+def mu_minus_vp(mu: float, *, k1v: float, r_: float, v_min: float) -> float:
+    """min over V = μ and t of μ − V_p (check ``theorem1``: the ends of a concave function).
+
+    Examples
+    --------
+    >>> mu_minus_vp(2.0, k1v=1.0, r_=0.5, v_min=0.0)
+    0.0
+    """
     c = k1v * v_min**2
     return mu * min(1.0, c / math.sqrt(1.0 + 2.0 * r_ * mu * k1v**2 * v_min**2))
 
@@ -245,43 +409,15 @@ def theorem1_for_scenario(scenario: Scenario, *, mu: float | None = None) -> The
     Theorem1Report
     """
     notes = []
-    consts = unknown_constants(scenario)
-    phys = dict(zip(PHYSICAL, scenario.physical.vector()))
-    gains = dict(zip(GAINS, scenario.gains.vector()))
-    init = _initial_signals(scenario)
-    V1 = eq34_V1().subs(phys)
-    V2 = eq35_V2().subs({m11: eq2_m11(), m12: eq2_m12()}).subs(phys).subs(
-        {a3: consts[a3], a4: consts[a4]})
-    zero = {**{s: 0.0 for s in init if s not in _AHAT},
-            ahat1: consts[a1], ahat2: consts[a2], ahat3: consts[a3], ahat4: consts[a4]}
-    terms = []
-    for name, part, syms in _GROUPS:
-        expr = V1 if part == "V1" else V2
-        point = {**zero, **{s: init[s] for s in syms}}
-        terms.append(V0Term(name, part, float(expr.subs(gains).subs(point))))
+    c = constants(scenario)
+    consts, gains = c.a, c.gains
+    terms = v0_terms(scenario, c)
     # μ*, ζ, ε with the scenario's numbers
-    v_min, v_max = reference_speed_range(scenario)
-    th = threshold()
-    mu_star = (math.inf if th.uniform is None
-               else float(th.uniform.subs({**phys, **gains, V_R_MAX: v_max}))
-               if v_max > 0 else math.inf)
-    G = scenario.gains
-    M = np.array([[float(eq2_m11().subs(phys)), float(eq2_m12().subs(phys))],
-                  [float(eq2_m12().subs(phys)), float(eq2_m11().subs(phys))]])
-    NK = np.diag([scenario.physical.n1 * scenario.physical.kt1,
-                  scenario.physical.n2 * scenario.physical.kt2])
-    M_m = float(min(np.linalg.eigvals(np.linalg.solve(M, NK)).real))
-    L_aM = max(scenario.physical.la1, scenario.physical.la2)
-    star = {k2s: G.k2 - 1, k3s: G.k3 - 1, k4s: G.k4 - 7 / 4, k5s: G.k5 - 1 / 2,
-            tau2s: 1 / G.tau2 - 3 / 4, tau3s: 1 / G.tau3 - 1 / 2}
-    labels = ("r k2*", "1", "(r/R) k3*", "M_m k4*", "k5*/L_a,M", "tau2*", "tau3*",
-              "sigma1 gamma1/2", "sigma2 gamma2/2", "sigma3 gamma3/2", "sigma4 gamma4/2")
-    Mm, LaM = sp.Symbol("M_m", positive=True), sp.Symbol("L_aM", positive=True)
-    entries = tuple((lab, float(b.subs({**phys, **gains, **star, Mm: M_m, LaM: L_aM})))
-                    for lab, b in zip(labels, zeta_bounds(M_m=Mm, L_aM=LaM)))
+    v_min, v_max = c.v_min, c.v_max
+    mu_star, M_m, L_aM = c.mu_star, c.M_m, c.L_aM
+    entries = c.zeta_entries
     zeta_max = min(v for _, v in entries)
-    eps_min = float(epsilon().subs({**gains, delta3: 0, delta4: 0,
-                                    **dict(zip(a_sym, [consts[a] for a in (a1, a2, a3, a4)]))}))
+    eps_min = c.epsilon_min
     V0 = math.fsum(t.value for t in terms)
     reasons = []
     if scenario.controller.kind != "dsc":
@@ -301,14 +437,14 @@ def theorem1_for_scenario(scenario: Scenario, *, mu: float | None = None) -> The
         reasons.append(f"min_t v_r = {v_min:g}: on V = μ, μ − V_p reaches 0 (all of V in S12, "
                        "check theorem1), so ζ > ε/(2(μ − V_p)) fails for every ζ")
     k1v = gains[k1]
-    r_ = float(r.subs(phys))
+    r_ = c.r
     binding = min(entries, key=lambda kv: kv[1])
     if math.isfinite(mu_star) and zeta_max > 0 and 2 * zeta_max * mu_star <= eps_min:
         reasons.append(f"ζ < {binding[0]} = {zeta_max:.4g}: 2ζ(μ − V_p) ≤ 2ζμ* = "
                        f"{2 * zeta_max * mu_star:.4g} < {eps_min:.4g} ≤ ε for every μ < μ*")
 
     def works(m: float) -> bool:
-        return 2 * zeta_max * _mu_minus_vp(m, k1v=k1v, r_=r_, v_min=v_min) > eps_min
+        return 2 * zeta_max * mu_minus_vp(m, k1v=k1v, r_=r_, v_min=v_min) > eps_min
 
     mu_range = None
     if not reasons:
@@ -317,7 +453,7 @@ def theorem1_for_scenario(scenario: Scenario, *, mu: float | None = None) -> The
         if not works(top):
             reasons.append(f"2ζ(μ − V_p) ≤ ε for every μ < μ* = {mu_star:.4g}: ζ < "
                            f"{binding[0]} = {zeta_max:.4g}, ε ≥ {eps_min:.4g}, "
-                           f"2ζ·min(μ − V_p) ≤ {2 * zeta_max * _mu_minus_vp(top, k1v=k1v, r_=r_, v_min=v_min):.4g}")
+                           f"2ζ·min(μ − V_p) ≤ {2 * zeta_max * mu_minus_vp(top, k1v=k1v, r_=r_, v_min=v_min):.4g}")
         else:
             lo, up = 0.0, top       # works() is increasing in μ: bisect for the smallest level
             for _ in range(200):
@@ -340,7 +476,7 @@ def theorem1_for_scenario(scenario: Scenario, *, mu: float | None = None) -> The
         m = mu if mu is not None else max(mu_range[0], mu_range[1] * 0.999) \
             if math.isfinite(mu_range[1]) else \
             max(mu_range[0] * 2, 1.0)
-        margin = 2 * zeta_max * _mu_minus_vp(m, k1v=k1v, r_=r_, v_min=v_min) - eps_min
+        margin = 2 * zeta_max * mu_minus_vp(m, k1v=k1v, r_=r_, v_min=v_min) - eps_min
         evidence = (f"covered if p1, p2 are small enough: μ ∈ [{mu_range[0]:.4g}, {mu_range[1]:.4g}) "
                     f"meets V(0) ≤ μ < μ* and 2ζ(μ − V_p) > ε with ζ → {zeta_max:.4g}, δ3, δ4 → 0; "
                     f"at μ = {m:.4g} the margin 2ζ(μ − V_p) − ε_min = {margin:.4g} must pay for "
@@ -351,4 +487,4 @@ def theorem1_for_scenario(scenario: Scenario, *, mu: float | None = None) -> The
                      "left to the reader")
     return Theorem1Report(scenario.name, verdict, evidence, tuple(reasons), tuple(terms),
                           tuple(consts[a] for a in (a1, a2, a3, a4)), mu_star, v_max, v_min,
-                          zeta_max, entries, eps_min, mu_range, mu, tuple(notes))
+                          zeta_max, entries, eps_min, mu_range, mu, tuple(notes), M_m, L_aM)
