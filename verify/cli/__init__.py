@@ -48,7 +48,7 @@ EXIT_STATUSES = {0: "done", 1: "diverged, integrator failed, or a check/study fo
 
 #: The subcommands, in the order ``dsclab --help`` lists them; each is the module of that name.
 COMMANDS = ("simulate", "paper", "check", "codegen", "analyze", "complexity", "report", "sweep",
-            "sensitivity", "montecarlo")
+            "sensitivity", "montecarlo", "guarantee", "tune")
 
 _EPILOG = """\
 examples:
@@ -69,6 +69,9 @@ examples:
   dsclab sensitivity --method local       d ln J / d ln p for every gain (reverse-mode AD)
   dsclab sensitivity --method sobol --n 64
   dsclab montecarlo --n 200 --spread 20%  robustness to the physical parameters
+  dsclab guarantee --scenario paper       Theorem 1 in numbers: zeta, epsilon, V(0), the bound vs the run
+  dsclab tune --all --out out/tune        gains designed with exact gradients (IPOPT / L-BFGS-B)
+  dsclab tune --certified                 gains for which Theorem 1 says something
   dsclab simulate --help                  options of one command
 
 exit status: 0 done, 1 diverged / integrator failed / a check failed, 2 bad input

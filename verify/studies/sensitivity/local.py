@@ -65,7 +65,7 @@ from ...sim.metrics import _A, N_ACC, SMOOTH_METRICS, MetricOptions, with_unit
 from .common import _check_metrics, _metric_options, check_batchable
 
 __all__ = ["ADJOINT_BLOCK", "ZERO_ATOL", "LocalSensitivity", "local_sensitivity", "metric_expressions",
-           "report_summary"]
+           "metric_gradients", "initial_state_jacobian", "report_summary"]
 
 #: Adjoint directions per reverse pass (the gradient library carries reverse chunks of 1 and 4).
 ADJOINT_BLOCK = 4
@@ -111,7 +111,7 @@ def metric_expressions(a, span, metrics: Sequence[str] = SMOOTH_METRICS):
 
 @lru_cache(maxsize=8)
 def _sweep_function(schedule, controller, n_steps: int, K: int, metrics: tuple, blocks: int,
-                    threads: int) -> ca.Function:
+                    threads: int, with_x0: bool = False) -> ca.Function:
     """``sweep(X0, a0, q, E, mp, span, S[m×B·blocks]) -> (J, bad, t_bad, Sᵀ ∂J/∂q [40×B·blocks])``.
 
     One forward pass that keeps the state before every step (the checkpoints,
@@ -158,6 +158,12 @@ def _sweep_function(schedule, controller, n_steps: int, K: int, metrics: tuple, 
     for c in range(n - 1, -1, -1):
         W = per_chunk(W, checkpoints[c], q, E[:, c * K:(c + 1) * K], mp, C)
     G = ca.horzcat(*[ca.reshape(W[:, j], N_X + N_P + 1, B)[N_X:, :] for j in range(blocks)])
+    if with_x0:     # also Sᵀ ∂J/∂X0, the adjoint of the initial state (for gains that set X0)
+        L = ca.horzcat(*[ca.reshape(W[:, j], N_X + N_P + 1, B)[:N_X, :] for j in range(blocks)])
+        return ca.Function("sensitivity_sweep_x0", [X0, a0, q, E, mp, span, S],
+                           [J, a[_A["bad"]], a[_A["t_bad"]], G, L],
+                           ["X0", "a0", "q", "E", "mp", "span", "S"],
+                           ["J", "bad", "t_bad", "G", "L"])
     return ca.Function("sensitivity_sweep", [X0, a0, q, E, mp, span, S],
                        [J, a[_A["bad"]], a[_A["t_bad"]], G],
                        ["X0", "a0", "q", "E", "mp", "span", "S"], ["J", "bad", "t_bad", "G"])
@@ -455,3 +461,96 @@ def report_summary(scenario: Scenario) -> str:
     except (DivergenceError, ScenarioError, ValueError) as exc:
         return f"local sensitivity not available for this scenario: {exc}"
     return loc.report()
+
+
+# --------------------------------------------------------------------------------------
+# a small public helper for optimizers (the tuner of ``dsclab tune``)
+# --------------------------------------------------------------------------------------
+
+def metric_gradients(scenario: Scenario, metrics: Sequence[str], *,
+                     options: MetricOptions | None = None,
+                     workers: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(J, dJ/dgains) of smooth ``metrics`` for one run, total derivative: through q *and* X(0).
+
+    The gains set the filters' initial state (x2f(0) = x̄2(0), x3f(0) = x̄3(0), which
+    depend on k1..k5): the total derivative is ∂J/∂gains + (∂J/∂X0)·(∂X0/∂gains), with
+    ∂J/∂X0 the adjoint of the initial state from the same reverse sweep as
+    :func:`local_sensitivity` (one checkpointed forward pass + reverse passes) and
+    ∂X0/∂gains exact from CasADi (the DSC controller; central differences of the
+    closed-form initial state otherwise).  ``dJ/dgains`` is ``len(metrics) × 17``
+    with the columns in :meth:`~dsclab.design.params.Gains.names` order.
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown metric, or a scenario the batched runner cannot run.
+    DivergenceError
+        When the run diverges.
+
+    Examples
+    --------
+    >>> from dsclab.design.scenario import Scenario
+    >>> s = Scenario.load('paper').with_simulation(duration=1.0)
+    >>> J, G = metric_gradients(s, ('rms_S11',), options=MetricOptions(t0=0.5))
+    >>> J.shape, G.shape
+    ((1,), (1, 17))
+    """
+    metrics = _check_metrics(metrics, SMOOTH_METRICS, "smooth metrics")
+    check_batchable(scenario)
+    opts = _metric_options(scenario, options)
+    runner = BatchRunner.for_scenario(scenario)
+    m = len(metrics)
+    blocks = math.ceil(m / _block(m))
+    workers = default_workers() if workers is None else max(1, int(workers))
+    fn = _sweep_function(scenario.reference, scenario.controller, runner.n_steps, runner.chunk,
+                         metrics, blocks, min(workers, blocks), True)
+    X0, a0, q, E, mp = runner.inputs(scenario, opts)
+    seeds = np.zeros((m, blocks * _block(m)))
+    seeds[np.arange(m), np.arange(m)] = 1.0
+    span = scenario.simulation.duration - opts.t0
+    J, bad, t_bad, G, L = fn(X0, a0, q, E, mp, span, seeds)
+    J = np.asarray(J, dtype=float)[:, 0]
+    if float(np.asarray(bad).ravel()[0]):
+        raise DivergenceError(time=float(np.asarray(t_bad).ravel()[0]), signal="the closed loop",
+                              value=float("nan"), bound=opts.max_abs,
+                              hint="no gradient of a diverged run")
+    start = _WRT["gains"][1]
+    n_g = len(Gains.names())
+    G = np.asarray(G, dtype=float)[start:start + n_g, :m].T
+    L = np.asarray(L, dtype=float)[:, :m].T                 # ∂J/∂X0, m × 18
+    return J, G + L @ initial_state_jacobian(scenario)
+
+
+def initial_state_jacobian(scenario: Scenario) -> np.ndarray:
+    """∂X(0)/∂gains (18 × 17): how the gains move the initial state the simulator builds.
+
+    Only the filter states depend on the gains (x2f(0) = x̄2(0), x3f(0) = x̄3(0)).
+
+    Examples
+    --------
+    >>> from dsclab.design.scenario import Scenario
+    >>> D = initial_state_jacobian(Scenario.paper())
+    >>> D.shape, bool(np.all(D[:10] == 0)), bool(np.any(D[10:14] != 0))
+    ((18, 17), True, True)
+    """
+    from ....design.functions import initial_state_function
+    from ....design.initial import initial_state
+    g0 = np.asarray(scenario.gains.vector(), dtype=float)
+    if scenario.controller.kind == "dsc":
+        ini = scenario.initial
+        ref0 = [*ini.reference, *scenario.reference.evaluate(0.0)]
+        g = ca.MX.sym("g", g0.size)
+        xc0 = initial_state_function()(list(ini.robot), list(ini.wheel_velocity),
+                                       list(ini.current), ref0, list(ini.ahat), g)
+        D = np.zeros((N_X, g0.size))
+        D[X_LAYOUT["x2f"].start:, :] = np.asarray(
+            ca.Function("dxc0", [g], [ca.jacobian(xc0, g)])(g0), dtype=float)
+        return D
+    D = np.zeros((N_X, g0.size))
+    names = Gains.names()
+    for j, name in enumerate(names):
+        h = 1e-6 * max(1.0, abs(g0[j]))
+        up = scenario.replace(gains=scenario.gains.replace(**{name: g0[j] + h}))
+        dn = scenario.replace(gains=scenario.gains.replace(**{name: max(g0[j] - h, g0[j] * 0.5)}))
+        D[:, j] = (initial_state(up) - initial_state(dn)) / (g0[j] + h - max(g0[j] - h, g0[j] * 0.5))
+    return D
