@@ -23,6 +23,11 @@ Output directory layout::
     DIR/sensitivity_local.txt, .json, tornado.png  d ln J / d ln p of every metric (reverse AD)
     DIR/remark5.txt, .json, .png        Remark 5: each piece swept alone, refined to 5 % and
                                         replicated over 3 seeds; verdicts checked against the data
+    DIR/guarantee.txt, .json, .png      Theorem 1 in numbers: ζ, ε, V(0), p1, p2, the verdict,
+                                        and V, V̇ along the noisy run against (39)
+    DIR/tune/tuned.toml, tune.txt, .json, convergence.png, before_after.png
+                                        all 17 gains tuned with exact gradients (bounded: 1
+                                        start, 20 iterations), re-simulated on unseen seeds
     DIR/derivation.ipynb, .html         the derivation walked through, derived and checked
     DIR/summary.txt                     what was run and what came out, with a per-step timing table
     DIR/paper.json                      the same timings, the machine and the date they were measured on
@@ -34,7 +39,8 @@ Examples
  'measure Remark 3 (complexity)', 'Remark 6 adaptation study (600 s)',
  'linearize at the reached point and the σ-equilibrium', 'one-at-a-time gain sweep (85 runs)',
  'local sensitivity of every metric to every gain (AD)',
- 'Remark 5 by simulation (one-gain sweeps)', 'derivation report (notebook + HTML)']
+ 'Remark 5 by simulation (one-gain sweeps)', 'Theorem 1 in numbers (dsclab guarantee)',
+ 'a tuned design of all 17 gains (dsclab tune, bounded)', 'derivation report (notebook + HTML)']
 """
 
 from __future__ import annotations
@@ -51,7 +57,8 @@ from ..design.outdir import prepare_output_dir
 from ..design.scenario import Scenario
 from .paper_steps import (PaperContext, _step_adaptation, _step_analyze, _step_check,
                           _step_compare, _step_complexity, _step_sensitivity, _step_simulate,
-                          paper_remark5_step, paper_report_step, paper_sweep_step)
+                          paper_guarantee_step, paper_remark5_step, paper_report_step,
+                          paper_sweep_step, paper_tune_step)
 from .run import RunResult, write_json
 
 __all__ = ["PaperContext", "PaperResult", "PAPER_STEPS", "PAPER_DEPENDS", "run_paper",
@@ -70,6 +77,8 @@ PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("one-at-a-time gain sweep (85 runs)", paper_sweep_step),
     ("local sensitivity of every metric to every gain (AD)", _step_sensitivity),
     ("Remark 5 by simulation (one-gain sweeps)", paper_remark5_step),
+    ("Theorem 1 in numbers (dsclab guarantee)", paper_guarantee_step),
+    ("a tuned design of all 17 gains (dsclab tune, bounded)", paper_tune_step),
     ("derivation report (notebook + HTML)", paper_report_step),
 ]
 
@@ -159,6 +168,7 @@ def timing_table(steps: list[tuple[str, float]], total: float, *, jobs: int = 1)
 PAPER_DEPENDS: dict[str, tuple[str, ...]] = {
     "compare with the digitized paper curves": ("simulate",),
     "linearize at the reached point and the σ-equilibrium": ("simulate",),
+    "Theorem 1 in numbers (dsclab guarantee)": ("simulate",),
     "derivation report (notebook + HTML)": tuple(
         name for name, _ in PAPER_STEPS if name != "derivation report (notebook + HTML)"),
 }
@@ -168,7 +178,9 @@ _COST = {"Remark 5 by simulation (one-gain sweeps)": 100.0,
          "Remark 6 adaptation study (600 s)": 15.0,
          "one-at-a-time gain sweep (85 runs)": 14.0,
          "linearize at the reached point and the σ-equilibrium": 10.0,
-         "local sensitivity of every metric to every gain (AD)": 7.0}
+         "local sensitivity of every metric to every gain (AD)": 7.0,
+         "a tuned design of all 17 gains (dsclab tune, bounded)": 30.0,
+         "Theorem 1 in numbers (dsclab guarantee)": 8.0}
 #: Steps run in the main process (the report starts a kernel of its own: a Ctrl-C must
 #: reach it there).
 _IN_PARENT = ("derivation report (notebook + HTML)",)
@@ -182,8 +194,8 @@ def schedule(steps: list[tuple[str, Callable]] | None = None,
     --------
     >>> waves = schedule()
     >>> waves[0][:2], waves[-1]
-    (['Remark 5 by simulation (one-gain sweeps)', 'measure Remark 3 (complexity)'], \
-['derivation report (notebook + HTML)'])
+    (['Remark 5 by simulation (one-gain sweeps)', \
+'a tuned design of all 17 gains (dsclab tune, bounded)'], ['derivation report (notebook + HTML)'])
     >>> schedule([('a', None), ('b', None)], {'a': ('b',), 'b': ('a',)})
     Traceback (most recent call last):
     ...

@@ -21,7 +21,7 @@ from ..design.scenario import BATCH_INTEGRATORS, Scenario
 from .run import RunResult, run_simulation, write_json
 
 __all__ = ["PaperContext", "paper_sweep_step", "paper_remark5_step", "paper_report_step",
-           "report_traces"]
+           "paper_guarantee_step", "paper_tune_step", "report_traces"]
 
 
 @dataclass
@@ -236,3 +236,53 @@ def report_traces(ctx: PaperContext) -> dict[str, Path]:
                 out[key] = trace_file
                 break
     return out
+
+
+def paper_guarantee_step(ctx: PaperContext, *, starts: int = 4) -> None:
+    """The ``dsclab paper`` step: Theorem 1 in numbers for the paper's run (``dsclab guarantee``).
+
+    Checks the bound against the simulate step's run with the disturbance
+    (``ctx.runs["noise"]``); ``starts`` IPOPT starts per p-maximization.  Adds
+    ``guarantee.txt``, ``.json``, ``.png`` to ``ctx.files`` and the table to ``ctx.lines``.
+    """
+    from .studies.guarantee import guarantee
+    noisy = ctx.scenario.with_controller(kind="dsc").with_noise(True)
+    run = ctx.runs.get("noise")
+    g = guarantee(noisy, trace=None if run is None else run.trace, starts=starts)
+    ctx.files.update(g.save(ctx.out))
+    ctx.lines.append("")
+    ctx.lines += g.to_table().splitlines()
+
+
+def paper_tune_step(ctx: PaperContext, *, starts: int = 1, max_iter: int = 20,
+                    seeds: int = 1, validation_seeds: int = 2) -> None:
+    """The ``dsclab paper`` step: one tuned design of all 17 gains (``dsclab tune --all``, bounded).
+
+    ``starts`` start (the paper's gains), at most ``max_iter`` iterations, ``seeds``
+    training seed (not the scenario's own), then the re-simulation with the
+    scenario's seed and ``validation_seeds`` fresh ones; about 30 s on 2 cores
+    (``dsclab tune --all`` with 3 starts and 2 seeds goes further in about 3 min).
+    Writes ``tune/`` (tuned.toml, tune.txt, tune.json, convergence.png,
+    before_after.png) and adds which of Theorem 1's sign conditions the tuned gains
+    break.  Skipped (with a line) for a scenario the batched runner cannot run.
+    """
+    from ..design.params import Gains
+    from .studies.tune import tune
+    scenario = ctx.scenario.with_controller(kind="dsc")
+    ctx.lines.append("")
+    opts = scenario.simulation
+    if opts.integrator not in BATCH_INTEGRATORS or opts.discretization != "continuous":
+        ctx.lines.append("# tuned design skipped: it needs simulation.integrator = 'rk4' or "
+                         "'auto' and discretization = 'continuous'")
+        return
+    result = tune(scenario, vary=Gains.names(), starts=starts, max_iter=max_iter, seeds=seeds,
+                  validation_seeds=validation_seeds, progress=ctx.progress)
+    for name, path in result.save(ctx.out / "tune").items():
+        ctx.files[f"tune/{name}"] = path
+    ctx.lines.append(f"# a tuned design (dsclab tune --all, {starts} start, <= {max_iter} "
+                     f"iterations, {seeds} training seed)")
+    ctx.lines += result.table().splitlines()
+    broken = [c["condition"] for c in result.sign_conditions() if not c["holds"]]
+    ctx.lines.append("Theorem 1's sign conditions (39) for the tuned gains: "
+                     + ("all hold" if not broken else "broken: " + ", ".join(broken)
+                        + " (the theorem says nothing about these gains)"))

@@ -283,6 +283,66 @@ def _montecarlo(mc: Path) -> str:
     return text
 
 
+def _guarantee(out: Path) -> str:
+    d = _load(out, "guarantee.json")
+    entries = d["zeta_entries"]
+    binding = min(entries, key=lambda k: entries[k])
+    lv = d.get("level") or {}
+    ps = []
+    for key in ("p1", "p2"):
+        p = lv.get(key) or {}
+        if p.get("unbounded"):
+            ps.append(f"{key} = ∞")
+        elif p.get("value") is not None:
+            ps.append(f"{key} ≥ {_g(p['value'])}")
+    text = (f"{d['verdict_line']} In numbers: ζ < {_g(d['zeta_max'])} (binding: {binding}), "
+            f"ε ≥ {_g(d['epsilon_min'])}, V(0) = {_g(d['V0'])} against μ* = {_g(d['mu_star'])}, "
+            f"v_r between {_g(d['v_r_min'])} and {_g(d['v_r_max'])} m/s")
+    if ps and lv.get("mu") is not None:
+        text += (f"; at μ = {_g(lv['mu'])} IPOPT finds " + " and ".join(ps)
+                 + f" ({lv['p1'].get('starts', '?')} starts each)")
+    run = d.get("run")
+    if run:
+        text += (f". Along the noisy run, V̇ ≤ −2ζ(V − V_p) + ε with the most favourable "
+                 f"constants has its worst margin {_g(run['worst'])} at t = {_g(run['t_worst'])} s "
+                 f"({'holds at every sample' if run['holds'] else 'violated at some samples'}: "
+                 f"{d['run_verdict']})")
+    cons = d.get("conservatism")
+    text += (f"; guaranteed / observed position error: {_g(cons)}." if cons is not None
+             else "; there is no guaranteed bound to compare with the observed error.")
+    return text
+
+
+def _tune(out: Path) -> str:
+    d = _load(out, Path("tune") / "tune.json")
+    v, c = d["validation"], d["constraints"]
+    st, tu = v["stated"], v["tuned"]
+    text = (f"Re-simulated with the scenario's own seed {v['own_seed']} (not used for training, "
+            f"seed{'s' if len(d['train_seeds']) > 1 else ''} "
+            f"{', '.join(map(str, d['train_seeds']))}), the tuned gains give an rms position "
+            f"error after {_g(d['t0'])} s of {_g(tu['rms_pos_own'])} m against "
+            f"{_g(st['rms_pos_own'])} m with the paper's: **factor {_g(d['factor'])}**, with "
+            f"max |u| {_g(tu['max_u_own'], 4)} V (bound {_g(c['u_max'], 4)} V, the paper run's "
+            f"own peak)")
+    if v["fresh_seeds"]:
+        text += (f"; on {len(v['fresh_seeds'])} fresh seeds {_g(tu['rms_pos_mean'])} ± "
+                 f"{_g(tu['rms_pos_std'], 2)} m (paper gains {_g(st['rms_pos_mean'])} m), max |u| "
+                 f"at most {_g(tu['max_u_max'], 4)} V")
+    bound = c.get("at_lower_bound", []) + c.get("at_upper_bound", [])
+    text += (f". {len(d['starts'])} start, {len(d['history'])} line-search trials, "
+             f"{d['runs']} runs and {d['gradients']} gradients"
+             + (f"; on the box's edge: {', '.join(bound)}" if bound else "") + ".")
+    if "sign_conditions" in d:
+        broken = [c["condition"] for c in d["sign_conditions"] if not c["holds"]]
+        text += (" Theorem 1's sign conditions of (39) at the tuned gains: "
+                 + (f"**broken: {', '.join(broken)}** (the theorem says nothing about these "
+                    "gains)." if broken else "all hold."))
+    changed = [(k, d["gains_before"][k], d["gains_after"][k]) for k in d["vary"]]
+    rows = ["| gain | paper | tuned | ratio |", "|---|---|---|---|"]
+    rows += [f"| {_label(k)} | {_g(a)} | {_g(b)} | {_g(b / a)} |" for k, a, b in changed if a]
+    return text + "\n\n" + "\n".join(rows)
+
+
 def _timings(out: Path) -> str:
     meta = _load(out, "paper.json")
     lines = ["| step | time (s) |", "|---|---|"]
@@ -307,6 +367,8 @@ BLOCKS: dict[str, Block] = {
     "remark5": Block(_remark5),
     "sensitivity": Block(_sensitivity),
     "adaptation": Block(_adaptation),
+    "guarantee": Block(_guarantee),
+    "tune": Block(_tune),
     "paper-timing": Block(_timings, timing=True),
     "montecarlo": Block(_montecarlo, source="montecarlo"),
 }

@@ -517,6 +517,18 @@ display(Text(theorem1_for_scenario(scenario).to_table(),
              title=f"Theorem 1 for the scenario {scenario.name!r}"))
 
 # %% [markdown]
+# ### Theorem 1 in numbers: what the theorem guarantees, and the bound against the run
+#
+# `dsclab guarantee` goes further: $p_1$, $p_2$ on $A_1$, $A_2$ by multi-start IPOPT, the
+# split of $\delta_3$, $\delta_4$ that maximizes the margin $2\zeta\min(\mu - V_p) - \varepsilon$,
+# the ultimate bound when a level works, and $V(t)$, $\dot V(t)$ along the simulated run
+# against $\dot V \leq -2\zeta(V - V_p) + \varepsilon$ (from `dsclab paper`, when the report
+# is built by it).
+
+# %%
+display(*[x for x in (outputs.table("guarantee.txt"), *outputs.figures("theorem1")) if x])
+
+# %% [markdown]
 # ### Remarks 4–6
 #
 # **Remark 4.** $h_2$ in (14) is well defined for all $t \geq 0$: on
@@ -722,6 +734,17 @@ else:
                  "gains) are not part of dsclab yet, so their summary is left out."))
 
 display(*outputs.figures("sweep"), *outputs.figures("sensitivity"))
+
+# %% [markdown]
+# ### A tuned design: gains chosen with exact gradients
+#
+# `dsclab tune` minimizes the rms position error after the transient over the gains, with
+# exact gradients through the compiled run, keeping max |u| at most the paper run's own peak.
+# It trains on disturbance seeds other than the scenario's, then re-simulates the tuned gains
+# on the scenario's own seed and on fresh ones (from `dsclab paper`, a bounded run).
+
+# %%
+display(*[x for x in (outputs.table("tune/tune.txt"), *outputs.figures("tune")) if x])
 
 # %% [markdown]
 # ### Other figures of this run

@@ -75,6 +75,13 @@ STUDY_FIGURES: tuple[StudyFigure, ...] = (
                 "every metric as each gain alone goes from 1/2 to 2 times its value"),
     StudyFigure("tornado.png", "sensitivity", "Local sensitivity (dsclab paper): d ln J / d ln p "
                 "of every metric to every gain"),
+    StudyFigure("guarantee.png", "theorem1", "Theorem 1 in numbers (dsclab paper, dsclab "
+                "guarantee): V(t) against the levels of the theorem, and V̇(t) against the "
+                "bound −2ζ(V − V_p) + ε of (39) along the run"),
+    StudyFigure("tune/convergence.png", "tune", "A tuned design (dsclab paper, dsclab tune): the "
+                "objective per iteration"),
+    StudyFigure("tune/before_after.png", "tune", "A tuned design (dsclab paper, dsclab tune): "
+                "the paper's gains and the tuned ones on the scenario's own seed"),
 )
 
 

@@ -122,6 +122,16 @@ class TuneResult:
         """Tuned / stated rms position error re-simulated with the scenario's own seed."""
         return self.validation.factor
 
+    def sign_conditions(self) -> list[dict]:
+        """Theorem 1's sign conditions of (39) (k2 > 1, k3 > 1, …) at the tuned gains:
+        ``{"condition", "value", "holds"}`` each (a broken one: the theorem says nothing)."""
+        from .guarantee import SIGN_CONDITIONS
+        G = self.tuned_scenario.gains if self.tuned_scenario is not None else None
+        if G is None:
+            return []
+        return [{"condition": c, "value": float(f(G)), "holds": bool(f(G) > 0)}
+                for c, f in SIGN_CONDITIONS]
+
     def table(self) -> str:
         """The stated vs tuned gains, the objective, the validation, the cost."""
         v = self.validation
@@ -195,7 +205,8 @@ class TuneResult:
                              "accepted": h.accepted, "max_u": _num(h.max_u)}
                             for h in self.history],
                 "wall_seconds": self.wall_seconds, "runs": self.runs,
-                "gradients": self.gradients, "tuned_scenario": self.tuned_scenario.name
+                "gradients": self.gradients, "sign_conditions": self.sign_conditions(),
+                "tuned_scenario": self.tuned_scenario.name
                 if self.tuned_scenario is not None else None}
 
     def save(self, out: str | Path, *, figures: bool = True) -> dict[str, Path]:

@@ -38,6 +38,10 @@ def _commands(tiny: str) -> dict[str, list[str]]:
         "montecarlo": ["montecarlo", "--scenario", tiny, "--n", "2", "--t0", "0.1",
                        "--progress", "off"],
         "sensitivity": ["sensitivity", "--scenario", tiny, "--method", "local", "--t0", "0.1"],
+        "guarantee": ["guarantee", "--scenario", tiny, "--starts", "1", "--progress", "off"],
+        "tune": ["tune", "--scenario", tiny, "--t0", "0.1", "--vary", "k1", "--starts", "1",
+                 "--max-iter", "1", "--seeds", "1", "--validation-seeds", "0",
+                 "--progress", "off"],
         "check": ["check", "--only", "eq36", "--progress", "off"],   # --out is a FILE
     }
 

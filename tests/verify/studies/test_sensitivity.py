@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 import pytest
 from dsclab.design.errors import ScenarioError
+from dsclab.design.initial import initial_state
 from dsclab.design.params import Gains
 from dsclab.design.scenario import Scenario
 from dsclab.verify.sim.batch import BatchRunner
@@ -51,12 +52,17 @@ def local(short):
     return local_sensitivity(short, wrt="all", options=MetricOptions(t0=T0))
 
 
-def _central_differences(scenario, columns, rel=1e-4):
-    """∂J/∂q[c] for each q index c, by central differences of the batch runner's rollout."""
+def _central_differences(scenario, columns, rel=1e-4, *, rebuild_x0=True):
+    """∂J/∂q[c] for each q index c, by central differences of the batch runner's rollout.
+
+    A perturbed gain also rebuilds the initial state the simulator would start from
+    (the filters start at x̄2(0), x̄3(0), which depend on k1..k5), unless ``rebuild_x0``
+    is False."""
     opts = MetricOptions(t0=T0)
     runner = BatchRunner.for_scenario(scenario)
     X0, a0, q, E, mp = runner.inputs(scenario, opts)
-    cols, steps = [], []
+    names = Gains.names()
+    cols, x0s, steps = [], [], []
     for c in columns:
         h = rel * abs(q[c])
         steps.append(h)
@@ -64,8 +70,15 @@ def _central_differences(scenario, columns, rel=1e-4):
             qq = q.copy()
             qq[c] += sign * h
             cols.append(qq)
+            if rebuild_x0 and 22 <= c < 22 + len(names):
+                moved = scenario.replace(gains=scenario.gains.replace(**{names[c - 22]: qq[c]}))
+                x0s.append(initial_state(moved))
+            else:
+                x0s.append(X0)
     n = len(cols)
-    _, A = runner.run.map(n, "thread", 2)(X0, a0, np.column_stack(cols), np.hstack([E] * n), mp)
+    X0s = np.column_stack(x0s)
+    _, A = runner.run.map(n, "thread", 2)(X0s, np.column_stack([initial_accumulator(x) for x in x0s]),
+                                          np.column_stack(cols), np.hstack([E] * n), mp)
     A = np.asarray(A)
     vals = np.array([[finalize(A[:, i], duration=scenario.simulation.duration, t0=T0)[m]
                       for m in SMOOTH_METRICS] for i in range(n)])
@@ -86,6 +99,15 @@ def test_ad_gradients_agree_with_central_differences_for_every_gain(short, local
     # the test is not vacuous: many entries are large, and a wrong column would fail
     assert np.sum(np.abs(s_ad) > 1e-2) > 40
     assert np.max(np.abs(s_ad[:, 1:] - s_fd[:, :-1]) / (RTOL * np.abs(s_ad[:, 1:]) + ATOL)) > 1e3
+
+
+def test_the_gain_gradient_includes_the_initial_filter_state(short, local):
+    """The gains set x2f(0) = x̄2(0), x3f(0) = x̄3(0): differences that hold X(0) fixed
+    (the gradient through q alone) disagree with the total derivative for k2..k5."""
+    ks = [22 + Gains.names().index(k) for k in ("k2", "k3", "k4", "k5")]
+    held = _central_differences(short, ks, rebuild_x0=False)
+    ad = local.gradient[:, [local.parameters.index(k) for k in ("k2", "k3", "k4", "k5")]]
+    assert np.max(np.abs(ad - held) / (RTOL * np.abs(ad) + ATOL)) > 10.0
 
 
 def test_ad_gradient_wrt_physical_parameters(short, local):

@@ -175,14 +175,15 @@ def _block(m: int) -> int:
 
 
 def _prepared(scenario: Scenario, metrics: tuple, options: MetricOptions,
-              workers: int | None) -> tuple[ca.Function, list]:
-    """The (cached) sweep Function of ``scenario`` and its arguments."""
+              workers: int | None, *, with_x0: bool = False) -> tuple[ca.Function, list]:
+    """The (cached) sweep Function of ``scenario`` and its arguments (``with_x0``: it also
+    returns the adjoint of the initial state)."""
     runner = BatchRunner.for_scenario(scenario)
     m = len(metrics)
     blocks = math.ceil(m / _block(m))
     workers = default_workers() if workers is None else max(1, int(workers))
     fn = _sweep_function(scenario.reference, scenario.controller, runner.n_steps, runner.chunk,
-                         metrics, blocks, min(workers, blocks))
+                         metrics, blocks, min(workers, blocks), with_x0)
     X0, a0, q, E, mp = runner.inputs(scenario, options)
     seeds = np.zeros((m, blocks * _block(m)))
     seeds[np.arange(m), np.arange(m)] = 1.0
@@ -191,16 +192,19 @@ def _prepared(scenario: Scenario, metrics: tuple, options: MetricOptions,
 
 
 def _jacobian(fn: ca.Function, args: list, m: int,
-              options: MetricOptions) -> tuple[np.ndarray, np.ndarray]:
-    """(J[m], ∂J/∂q [m×40]) of one run: evaluate the sweep of :func:`_prepared`."""
-    J, bad, t_bad, G = fn(*args)
+              options: MetricOptions) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(J[m], ∂J/∂q [m×40], ∂J/∂X0 [m×18] or None) of one run: evaluate the sweep of
+    :func:`_prepared` (the last only for a sweep built ``with_x0``)."""
+    out = fn(*args)
+    J, bad, t_bad, G = out[:4]
     J = np.asarray(J, dtype=float)[:, 0]
     if float(np.asarray(bad).ravel()[0]):
         raise DivergenceError(time=float(np.asarray(t_bad).ravel()[0]), signal="the closed loop",
                               value=float("nan"), bound=options.max_abs,
                               hint="no gradient of a diverged run")
     G = np.asarray(G, dtype=float)[:, :m]          # column j: Sᵀ-seed j = metric j
-    return J, G.T
+    L = np.asarray(out[4], dtype=float)[:, :m].T if len(out) > 4 else None
+    return J, G.T, L
 
 
 @dataclass(frozen=True)
@@ -428,9 +432,12 @@ def local_sensitivity(scenario: Scenario, *, metrics: Sequence[str] = SMOOTH_MET
     opts = _metric_options(scenario, options)
     check_gradient(scenario, blocks=math.ceil(len(metrics) / _block(len(metrics))))
     runner = BatchRunner.for_scenario(scenario)
-    fn, fargs = _prepared(scenario, metrics, opts, workers)   # built (compiled) once, cached
+    # built (compiled) once, cached; with the adjoint of X(0), which the gains set
+    fn, fargs = _prepared(scenario, metrics, opts, workers, with_x0=True)
     t0 = time.perf_counter()
-    J, G = _jacobian(fn, fargs, len(metrics), opts)
+    J, G, L = _jacobian(fn, fargs, len(metrics), opts)
+    start, n_g = _WRT["gains"][1], len(Gains.names())
+    G[:, start:start + n_g] += L @ initial_state_jacobian(scenario)   # the total derivative
     seconds = time.perf_counter() - t0
     args = fargs[:5]
     t1 = time.perf_counter()
@@ -498,27 +505,10 @@ def metric_gradients(scenario: Scenario, metrics: Sequence[str], *,
     metrics = _check_metrics(metrics, SMOOTH_METRICS, "smooth metrics")
     check_batchable(scenario)
     opts = _metric_options(scenario, options)
-    runner = BatchRunner.for_scenario(scenario)
-    m = len(metrics)
-    blocks = math.ceil(m / _block(m))
-    workers = default_workers() if workers is None else max(1, int(workers))
-    fn = _sweep_function(scenario.reference, scenario.controller, runner.n_steps, runner.chunk,
-                         metrics, blocks, min(workers, blocks), True)
-    X0, a0, q, E, mp = runner.inputs(scenario, opts)
-    seeds = np.zeros((m, blocks * _block(m)))
-    seeds[np.arange(m), np.arange(m)] = 1.0
-    span = scenario.simulation.duration - opts.t0
-    J, bad, t_bad, G, L = fn(X0, a0, q, E, mp, span, seeds)
-    J = np.asarray(J, dtype=float)[:, 0]
-    if float(np.asarray(bad).ravel()[0]):
-        raise DivergenceError(time=float(np.asarray(t_bad).ravel()[0]), signal="the closed loop",
-                              value=float("nan"), bound=opts.max_abs,
-                              hint="no gradient of a diverged run")
-    start = _WRT["gains"][1]
-    n_g = len(Gains.names())
-    G = np.asarray(G, dtype=float)[start:start + n_g, :m].T
-    L = np.asarray(L, dtype=float)[:, :m].T                 # ∂J/∂X0, m × 18
-    return J, G + L @ initial_state_jacobian(scenario)
+    fn, fargs = _prepared(scenario, metrics, opts, workers, with_x0=True)
+    J, G, L = _jacobian(fn, fargs, len(metrics), opts)
+    start, n_g = _WRT["gains"][1], len(Gains.names())
+    return J, G[:, start:start + n_g] + L @ initial_state_jacobian(scenario)
 
 
 def initial_state_jacobian(scenario: Scenario) -> np.ndarray:
