@@ -138,6 +138,18 @@ def _step_adaptation(ctx: PaperContext) -> None:
     ctx.lines += study.report().splitlines()
 
 
+def _skipped_unless_batchable(ctx: PaperContext, scenario: Scenario, what: str) -> bool:
+    """Start the step's part of the summary; True (with a line saying why) when the batched
+    runner cannot run ``scenario``."""
+    ctx.lines.append("")
+    opts = scenario.simulation
+    if opts.integrator not in BATCH_INTEGRATORS or opts.discretization != "continuous":
+        ctx.lines.append(f"# {what} skipped: it needs simulation.integrator = 'rk4' or 'auto' and "
+                         "discretization = 'continuous'")
+        return True
+    return False
+
+
 def paper_sweep_step(ctx: PaperContext, *, points: int = 5, factor: float = 2.0) -> None:
     """The ``dsclab paper`` step: each gain alone over [value/factor, value·factor] (log).
 
@@ -148,11 +160,7 @@ def paper_sweep_step(ctx: PaperContext, *, points: int = 5, factor: float = 2.0)
     """
     from .studies.sweep import SweepSpec, plot_sweep, run_sweep
     scenario = ctx.scenario.with_controller(kind="dsc")
-    ctx.lines.append("")
-    opts = scenario.simulation
-    if opts.integrator not in BATCH_INTEGRATORS or opts.discretization != "continuous":
-        ctx.lines.append("# gain sweep skipped: it needs simulation.integrator = 'rk4' or 'auto' and "
-                         "discretization = 'continuous'")
+    if _skipped_unless_batchable(ctx, scenario, "gain sweep"):
         return
     vary = [f"{name}=log:{v / factor!r}:{v * factor!r}:{points}"
             for name, v in scenario.gains.to_dict().items()]
@@ -269,11 +277,7 @@ def paper_tune_step(ctx: PaperContext, *, starts: int = 1, max_iter: int = 20,
     from ..design.params import Gains
     from .studies.tune import tune
     scenario = ctx.scenario.with_controller(kind="dsc")
-    ctx.lines.append("")
-    opts = scenario.simulation
-    if opts.integrator not in BATCH_INTEGRATORS or opts.discretization != "continuous":
-        ctx.lines.append("# tuned design skipped: it needs simulation.integrator = 'rk4' or "
-                         "'auto' and discretization = 'continuous'")
+    if _skipped_unless_batchable(ctx, scenario, "tuned design"):
         return
     result = tune(scenario, vary=Gains.names(), starts=starts, max_iter=max_iter, seeds=seeds,
                   validation_seeds=validation_seeds, progress=ctx.progress)

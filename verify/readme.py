@@ -295,9 +295,10 @@ def _guarantee(out: Path) -> str:
             ps.append(f"{key} = ∞")
         elif p.get("value") is not None:
             ps.append(f"{key} ≥ {_g(p['value'])}")
-    text = (f"{d['verdict_line']} In numbers: ζ < {_g(d['zeta_max'])} (binding: {binding}), "
-            f"ε ≥ {_g(d['epsilon_min'])}, V(0) = {_g(d['V0'])} against μ* = {_g(d['mu_star'])}, "
-            f"v_r between {_g(d['v_r_min'])} and {_g(d['v_r_max'])} m/s")
+    line = d["verdict_line"].rstrip()
+    text = (f"{line}{'' if line.endswith('.') else '.'} In numbers: ζ < {_g(d['zeta_max'])} "
+            f"(binding: {binding}), ε ≥ {_g(d['epsilon_min'])}, V(0) = {_g(d['V0'])} against "
+            f"μ* = {_g(d['mu_star'])}, v_r between {_g(d['v_r_min'])} and {_g(d['v_r_max'])} m/s")
     if ps and lv.get("mu") is not None:
         text += (f"; at μ = {_g(lv['mu'])} IPOPT finds " + " and ".join(ps)
                  + f" ({lv['p1'].get('starts', '?')} starts each)")
@@ -329,7 +330,9 @@ def _tune(out: Path) -> str:
                  f"{_g(tu['rms_pos_std'], 2)} m (paper gains {_g(st['rms_pos_mean'])} m), max |u| "
                  f"at most {_g(tu['max_u_max'], 4)} V")
     bound = c.get("at_lower_bound", []) + c.get("at_upper_bound", [])
-    text += (f". {len(d['starts'])} start, {len(d['history'])} line-search trials, "
+    n_starts = len(d["starts"])
+    text += (f". {n_starts} start{'s' if n_starts > 1 else ''}, {len(d['history'])} points "
+             "evaluated, "
              f"{d['runs']} runs and {d['gradients']} gradients"
              + (f"; on the box's edge: {', '.join(bound)}" if bound else "") + ".")
     if "sign_conditions" in d:
