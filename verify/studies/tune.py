@@ -293,6 +293,28 @@ def _check(scenario, vary, objective, energy_weight, seeds, u_max, bounds_factor
     return vary
 
 
+def _check_budget(scenario: Scenario, *, starts: int, max_iter: int, seeds: int,
+                  validation_seeds: int, workers: int | None) -> None:
+    """Refuse a tune over the run, memory or time budget (``--max-runs``, ``--max-time``, …).
+
+    An upper bound of the runs: per start and iteration one gradient (counted as 8
+    rollouts: one forward pass with checkpoints and the reverse passes) and up to
+    :data:`~dsclab.verify.studies.tune_search._TRIALS` line-search trials, each on every
+    training seed; plus the random starts' sampling (4 candidates per start) and the
+    validation of both gain sets on the scenario's seed and the fresh ones.
+    """
+    from ..sim.batch import default_workers
+    from ..sim.budget import check_gradient, check_study
+    from .tune_search import _TRIALS
+    runs = (starts * max_iter * seeds * (8 + _TRIALS) + 4 * starts * seeds
+            + 2 * (1 + validation_seeds))
+    check_study(scenario, runs, field="--starts, --max-iter, --seeds",
+                workers=workers or default_workers(), parallel=max(seeds, 1 + validation_seeds),
+                detail=f"at most {starts} starts x {max_iter} iterations x {seeds} seeds x "
+                       f"({_TRIALS} trials + a gradient of about 8 rollouts)")
+    check_gradient(scenario, blocks=1)
+
+
 def tune(scenario: Scenario, *, vary: Sequence[str] | None = None, objective: str = "rms_pos",
          energy_weight: float = 0.0, seeds: int = 2, u_max: float | None = None,
          bounds_factor: float = BOUNDS_FACTOR, starts: int = 3, max_iter: int = 25,
@@ -342,6 +364,8 @@ def tune(scenario: Scenario, *, vary: Sequence[str] | None = None, objective: st
         return tune_certified(scenario, starts=starts, seed=seed, progress=progress)
     vary = _check(scenario, vary, objective, energy_weight, seeds, u_max, bounds_factor, starts,
                   max_iter, validation_seeds)
+    _check_budget(scenario, starts=starts, max_iter=max_iter, seeds=seeds,
+                  validation_seeds=validation_seeds, workers=workers)
     wall = time.perf_counter()
     opts = MetricOptions(max_abs=scenario.simulation.max_abs,
                          **({} if t0 is None else {"t0": float(t0)}))

@@ -36,6 +36,24 @@ def test_bad_input_is_one_line_and_exit_2(argv, option, capsys, tmp_path, short_
     assert not (tmp_path / "o").exists()
 
 
+def test_a_tune_over_the_run_budget_is_refused_before_any_run(capsys, tmp_path, short_file):
+    """The upper bound of the runs (starts x iterations x seeds x (trials + a gradient)) is
+    checked against --max-runs; a bound one run higher passes the same check."""
+    argv = ["tune", "--scenario", short_file, "--t0", "1", "--vary", "k1", "--starts", "2",
+            "--max-iter", "3", "--seeds", "1", "--validation-seeds", "1", "--progress", "off",
+            "--out", str(tmp_path / "o")]
+    code = main([*argv, "--max-runs", "50"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "--starts, --max-iter, --seeds" in err and "--max-runs" in err
+    from dsclab.verify.sim.budget import limits
+    from dsclab.verify.studies.tune import _check_budget
+    runs = 2 * 3 * 1 * (8 + 8) + 4 * 2 + 2 * 2     # the bound the docstring states
+    with limits(max_runs=runs):
+        _check_budget(Scenario.load(short_file), starts=2, max_iter=3, seeds=1,
+                      validation_seeds=1, workers=1)
+
+
 def test_infeasible_is_one_line_and_exit_1(capsys, tmp_path, short_file):
     code = main(["tune", "--scenario", short_file, "--t0", "1", "--vary", "k1,k2",
                  "--u-max", "5", "--starts", "2", "--max-iter", "1", "--seeds", "1",
