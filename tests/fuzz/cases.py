@@ -390,6 +390,11 @@ _MC_BASE = ("montecarlo", "--scenario", "{scenario}", "--n", "2", "--t0", "0", "
 _SENS_BASE = ("sensitivity", "--scenario", "{scenario}", "--t0", "0", "--workers", "1",
               "--out", "{dir}/out", "--progress", "off")
 _GEN_BASE = ("codegen", "--scenario", "{scenario}", "--out", "{dir}/out")
+_GUAR_BASE = ("guarantee", "--scenario", "{scenario}", "--starts", "1", "--out", "{dir}/out",
+              "--progress", "off")
+_TUNE_BASE = ("tune", "--scenario", "{scenario}", "--t0", "0", "--vary", "k1", "--starts", "1",
+              "--max-iter", "1", "--seeds", "1", "--validation-seeds", "0", "--workers", "1",
+              "--out", "{dir}/out", "--progress", "off")
 _ANA_BASE = ("analyze", "--scenario", "{scenario}", "--progress", "off")
 
 #: --vary specs, valid-but-odd and malformed.
@@ -479,6 +484,16 @@ def option_cases() -> list[Case]:
         cases.append(Case(f"opt-sensitivity-ranges-{label}",
                           (*_SENS_BASE, "--method", "morris", "--n", "2", "--ranges",
                            "{dir}/ranges.toml"), base_text(), files=(("ranges.toml", body),)))
+    cases += _opt_cases("guarantee", _GUAR_BASE, {
+        "--mu": "number", "--starts": "number", "--seed": "number", "--format": "choice",
+        "--progress": "choice", "--out": "path"})
+    cases += _opt_cases("tune", _TUNE_BASE, {
+        "--seeds": "number", "--u-max": "number", "--starts": "number", "--max-iter": "number",
+        "--validation-seeds": "number", "--energy-weight": "number", "--t0": "number",
+        "--objective": {**BAD_CHOICES, "not-smooth": "max_u"}, "--out": "path",
+        "--vary": {"empty": "", "unknown": "k9", "comma-only": ",", "twice": "k1,k1",
+                   "nul": "k1\x00", "long": "k1," * 2000}})
+    cases += [Case("opt-tune-vary-and-all", (*_TUNE_BASE, "--all"), base_text())]
     cases += _opt_cases("sensitivity", _SENS_BASE, {
         "--method": {**BAD_CHOICES, "Morris": "Morris"}, "--n": "number", "--seed": "number",
         "--t0": {**BAD_NUMBERS, "beyond": "1000"}, "--workers": "number",
@@ -571,7 +586,8 @@ def loader_cases_for_every_command() -> list[Case]:
         "hold-denormal": base_text().replace(b"hold = 0.001", b"hold = 5e-324")}
     argvs = {"paper": ("paper", "--scenario", "{scenario}", "--out", "{dir}/out"),
              "codegen": _GEN_BASE, "analyze": _ANA_BASE, "sweep": _SWEEP_BASE,
-             "montecarlo": _MC_BASE, "sensitivity": _SENS_BASE,
+             "montecarlo": _MC_BASE, "sensitivity": _SENS_BASE, "guarantee": _GUAR_BASE,
+             "tune": _TUNE_BASE,
              "report": ("report", "--scenario", "{scenario}", "--out", "{dir}/out")}
     return [Case(f"loader-{cmd}-{label}", argv, body, timeout=60.0)
             for cmd, argv in argvs.items() for label, body in broken.items()]

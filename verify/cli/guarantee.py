@@ -2,7 +2,7 @@
 
 Exit status 0 when the question was answered, whatever the answer: "not covered" is a
 finding, carried by the table's verdict and the JSON's ``covered``.  Bad input (--mu not a
-finite number > 0, --starts < 1, a bad scenario) gets one line and status 2.
+finite number ≥ :data:`MU_MIN`, --starts < 1, a bad scenario) gets one line and status 2.
 
 Examples
 --------
@@ -17,18 +17,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 from ...design.outdir import prepare_output_dir
 from .args import (
     add_scenario_option,
     nonneg_int,
-    positive_float,
+    number,
     positive_int,
     wants_progress,
 )
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "run", "MU_MIN"]
+
+#: The smallest level --mu accepts: A1, A2 are scaled by √(2μ), and the maximization of
+#: ‖Ξ‖ over a set of radius below ~1e-150 loses every digit in floating point.
+MU_MIN = 1e-300
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -44,7 +49,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "dV/dt along the simulated run against -2 zeta (V - V_p) + epsilon. "
                     "Exit 0 when it ran (covered or not: see the verdict / JSON 'covered').")
     add_scenario_option(p)
-    p.add_argument("--mu", type=positive_float("mu", unit=""), default=None, metavar="MU",
+    p.add_argument("--mu", type=number(float, lambda v: math.isfinite(v) and v >= MU_MIN,
+                                       f"a positive number of at least {MU_MIN:g}", name="mu"),
+                   default=None, metavar="MU",
                    help="the level mu to evaluate (default: the smallest level covering V(0) "
                         "where the conditions can hold at p -> 0, else V(0) if V(0) < mu*, else "
                         "0.9 mu*; and a search across the admissible range)")

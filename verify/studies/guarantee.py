@@ -346,7 +346,7 @@ def _fmt(x) -> str:
     if x is None:
         return "-"
     if isinstance(x, float) and math.isinf(x):
-        return "inf"
+        return "∞"
     return f"{x:.4g}"
 
 

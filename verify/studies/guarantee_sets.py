@@ -251,7 +251,7 @@ class PBound:
     def describe(self) -> str:
         """``p1 ≥ X (numeric lower bound on the sup: best of N IPOPT starts)``."""
         if math.isinf(self.value):
-            return f"p{self.which} = inf ({self.reason})"
+            return f"p{self.which} = ∞ (unbounded: {self.reason})"
         return (f"p{self.which} ≥ {self.value:.4g} (numeric lower bound on the sup: best of "
                 f"{self.starts} IPOPT starts, seed {self.seed})")
 
@@ -304,7 +304,7 @@ def sup_xi(scenario: Scenario, which: int, *, mu: float, mu_star: float, starts:
     --------
     >>> from dsclab.design.scenario import Scenario
     >>> sup_xi(Scenario.paper(), 1, mu=2.0, mu_star=1.48).describe()[:8]
-    'p1 = inf'
+    'p1 = ∞ ('
     """
     if not mu > 0:
         raise ValueError(f"mu must be > 0, got {mu!r}")
@@ -328,7 +328,6 @@ def sup_xi(scenario: Scenario, which: int, *, mu: float, mu_star: float, starts:
                         np.asarray(scenario.physical.vector(), float),
                         np.asarray(scenario.gains.vector(), float)])
     rng = np.random.default_rng(seed)
-    nx = n + len(REF) + 2
     lbx = np.concatenate([-np.ones(n), np.zeros(len(REF)), -np.ones(2)])
     ubx = np.concatenate([np.ones(n), np.ones(len(REF)), np.ones(2)])
     best, best_x = -math.inf, None
@@ -347,7 +346,10 @@ def sup_xi(scenario: Scenario, which: int, *, mu: float, mu_star: float, starts:
         v = float(value(x, p))
         if math.isfinite(v) and v > best:
             best, best_x = v, x
-    assert best_x is not None and nx == best_x.size
+    if best_x is None:
+        raise ValueError(f"mu = {mu!r}: no start gave a finite ‖Ξ{which}‖ on A{which} (a set of "
+                         f"radius √(2μ) = {math.sqrt(2 * mu):.3g} loses every digit in floating "
+                         "point)")
     w = best_x[:n]
     z = a + sign * (T @ w)
     arg = {v.name: float(x) for v, x in zip(names, z)}

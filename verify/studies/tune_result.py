@@ -202,7 +202,7 @@ class TuneResult:
                             "max_u_after": _num(o.max_u_after)} for o in self.starts],
                 "history": [{"start": h.start, "iteration": h.iteration,
                              "objective": _num(h.objective), "step": h.step,
-                             "accepted": h.accepted, "max_u": _num(h.max_u)}
+                             "accepted": bool(h.accepted), "max_u": _num(h.max_u)}
                             for h in self.history],
                 "wall_seconds": self.wall_seconds, "runs": self.runs,
                 "gradients": self.gradients, "sign_conditions": self.sign_conditions(),

@@ -120,8 +120,8 @@ def minimize_start(ob: Objective, x0, lo, hi, *, u_max: float, max_iter: int, st
         for _ in range(_TRIALS):
             xt = _restore(ob, np.clip(x + alpha * d, lo, hi), lo, hi, u_max, free)
             trial = ob.evaluate(xt)
-            ok = (_peak_ok(ob, xt, trial, u_max)
-                  and trial["f"] <= f + _ARMIJO * float(g @ (xt - x)))
+            ok = bool(_peak_ok(ob, xt, trial, u_max)
+                      and trial["f"] <= f + _ARMIJO * float(g @ (xt - x)))
             history.append(HistoryEntry(start, it, trial["f"], float(np.max(np.abs(xt - x))),
                                         ok, trial["max_u"]))
             if ok:

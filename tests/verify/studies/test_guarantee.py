@@ -160,7 +160,7 @@ def test_p1_is_at_least_a_dense_random_sample_on_A1():
 
 def test_p_is_infinite_at_and_above_mu_star():
     b = sup_xi(Scenario.paper(), 1, mu=40 / 27, mu_star=40 / 27)
-    assert math.isinf(b.value) and "μ*" in b.reason and b.describe().startswith("p1 = inf")
+    assert math.isinf(b.value) and "μ*" in b.reason and b.describe().startswith("p1 = ∞ (unbounded")
 
 
 @pytest.mark.slow
