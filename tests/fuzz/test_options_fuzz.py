@@ -24,8 +24,9 @@ from .harness import Case
 #: Cases of the unmarked (fast) part; the rest run under the ``slow`` marker.
 N_FAST = 260
 
-#: Commands whose valid run costs seconds to minutes (analyze compiles for ~1 min).
-EXPENSIVE = ("analyze", "montecarlo", "sensitivity")
+#: Commands whose valid run costs seconds to minutes (analyze compiles for ~1 min; guarantee
+#: and tune compile their closed-loop, IPOPT and gradient libraries on a cold cache).
+EXPENSIVE = ("analyze", "montecarlo", "sensitivity", "guarantee", "tune")
 #: Accepted command lines of EXPENSIVE commands kept (seeded sample, slow part) per command.
 N_EXPENSIVE_VALID = 1
 

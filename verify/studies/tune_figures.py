@@ -1,4 +1,14 @@
-"""Figures of ``dsclab tune``: convergence per start, and stated vs tuned runs (Fig. 2/3 style)."""
+"""Figures of ``dsclab tune``: convergence per start, and stated vs tuned runs (Fig. 2/3 style).
+
+Both write a PNG and return its path; the scenario names reach the titles and
+legends only through :func:`~dsclab.design.usertext.mpl_literal`.
+
+Examples
+--------
+>>> fig = _figure(figsize=(2.0, 1.5))
+>>> fig.get_size_inches().tolist(), fig.get_layout_engine().__class__.__name__
+([2.0, 1.5], 'ConstrainedLayoutEngine')
+"""
 
 from __future__ import annotations
 

@@ -3,6 +3,17 @@
 See :mod:`dsclab.verify.studies.tune` for the method and why it is this one.
 :func:`minimize_start` runs one start on an :class:`~dsclab.verify.studies.tune.Objective`;
 :func:`random_starts` draws the seeded random feasible starts.
+
+A coordinate on a bound of the box with the gradient pushing it outward is held
+(the projection of the search direction leaves it alone):
+
+Examples
+--------
+>>> x, lo, hi = np.array([0.0, 1.0, 0.5]), np.zeros(3), np.ones(3)
+>>> _free(x, np.array([1.0, -1.0, 1.0]), lo, hi).tolist()    # descent moves along -g
+[False, False, True]
+>>> _free(x, np.array([-1.0, 1.0, 1.0]), lo, hi).tolist()    # pointing inward: free
+[True, True, True]
 """
 
 from __future__ import annotations
