@@ -69,7 +69,8 @@ MARGIN = 2.0
 
 
 class _Fast:
-    """The gain-dependent conditions of Theorem 1 at given gains (the study's own formulas)."""
+    """The gain-dependent conditions of Theorem 1 at given gains (theorem1's compiled formulas:
+    ``constants``, ``v0_terms``, ``mu_minus_vp``)."""
 
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
