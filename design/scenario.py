@@ -2,7 +2,9 @@
 
 A scenario is a TOML file.  The paper's Section IV ships as ``paper``
 (``design/scenarios/paper.toml``); ``paper-noise-free`` is the same with the
-disturbance switched off.  Every field is validated on load: a missing,
+disturbance switched off; ``paper-fitted`` (``design/scenarios/paper-fitted.toml``)
+is the paper's scenario with the constants the paper does not print inferred
+from its figures by ``dsclab fit``.  Every field is validated on load: a missing,
 unknown, mistyped, non-finite or out-of-range value raises
 :class:`~dsclab.design.errors.ScenarioError` naming the field.
 
@@ -20,8 +22,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import stat
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -33,17 +33,23 @@ import tomli_w
 from .errors import ScenarioError
 from .params import Gains, PhysicalParams, check_number
 from .schedule import Schedule
+from .toml_input import MAX_DEPTH, MAX_FILE_BYTES, read_toml
+from .toml_input import check_choice as _check_choice
+from .toml_input import check_table as _check_table
+from .toml_input import check_vector as _check_vector
 
-__all__ = ["read_toml", "MAX_FILE_BYTES", "MAX_DEPTH", "MAX_SEED", "Initial", "Disturbance", "SimulationOptions", "ControllerOptions", "Scenario",
-           "BUILTIN_SCENARIOS", "INTEGRATORS", "BATCH_INTEGRATORS"]
+__all__ = ["read_toml", "MAX_FILE_BYTES", "MAX_DEPTH", "MAX_SEED", "Initial", "Disturbance",
+           "SimulationOptions", "ControllerOptions", "Scenario", "BUILTIN_SCENARIOS",
+           "INTEGRATORS", "BATCH_INTEGRATORS", "MAX_FIGURE_TIME_OFFSET"]
 
 #: Built-in scenario names.
-BUILTIN_SCENARIOS = ("paper", "paper-noise-free")
+BUILTIN_SCENARIOS = ("paper", "paper-noise-free", "paper-fitted")
+#: The file of each built-in scenario (``paper-noise-free`` is ``paper`` with the noise off).
+_BUILTIN_FILES = {"paper": "paper.toml", "paper-noise-free": "paper.toml",
+                  "paper-fitted": "paper-fitted.toml"}
+#: Largest |figure_time_offset| (s) a scenario may declare.
+MAX_FIGURE_TIME_OFFSET = 1.0
 
-#: Largest scenario or ranges file :func:`read_toml` reads (bytes): 1 MiB.
-MAX_FILE_BYTES = 2**20
-#: Deepest nesting of tables and arrays :func:`read_toml` accepts (a scenario needs 4).
-MAX_DEPTH = 16
 #: Largest disturbance seed: it must fit a signed 64-bit integer (NumPy, traces, C).
 MAX_SEED = 2**63 - 1
 #: Most integration steps duration / dt may give (integers are exact in a float up to here).
@@ -51,7 +57,7 @@ MAX_STEPS = 2**53
 
 _SCENARIO_DIR = Path(__file__).parent / "scenarios"
 #: Values of ``simulation.integrator``: "auto" picks "adaptive" or "rk4" (:meth:`SimulationOptions.resolved`).
-INTEGRATORS = ("auto", "rk4", "adaptive", "cvodes")
+INTEGRATORS = ("auto", "rk4", "euler", "adaptive", "cvodes")
 #: Integrator values under which the compiled RK4 batch runner may run a scenario.
 BATCH_INTEGRATORS = ("rk4", "auto")
 _INTEGRATORS = INTEGRATORS
@@ -61,141 +67,25 @@ _ADAPTATIONS = ("sigma", "e-mod", "projection")
 _DISTURBANCES = ("gaussian", "none")
 
 
-def _check_table(section: str, data: Any, allowed: Mapping[str, bool]) -> Mapping[str, Any]:
-    """Refuse non-tables, unknown keys and missing required keys (allowed: name → required).
-
-    ``section`` is the dotted path of the table ("" for the top level of the file).
-    """
-    if not isinstance(data, Mapping):
-        raise ScenarioError(section or "scenario", "a table", type(data).__name__)
-    prefix = f"{section}." if section else ""
-    for key in data:
-        if key not in allowed:
-            raise ScenarioError(f"{prefix}{key}", f"one of {', '.join(allowed)}",
-                                detail="unknown field")
-    for key, required in allowed.items():
-        if required and key not in data:
-            raise ScenarioError(f"{prefix}{key}", "a value", detail="missing")
-    return data
-
-
-def _check_vector(fieldname: str, value: Any, n: int) -> tuple[float, ...]:
-    if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise ScenarioError(fieldname, f"an array of {n} numbers", value)
-    return tuple(check_number(f"{fieldname}[{i}]", v) for i, v in enumerate(value))
-
-
-def _check_choice(fieldname: str, value: Any, choices: tuple[str, ...]) -> str:
-    if value not in choices:
-        raise ScenarioError(fieldname, f"one of {', '.join(repr(c) for c in choices)}", value)
-    return value
-
-
-def read_toml(path: str | Path, *, what: str) -> dict:
-    """Parse a TOML file; any fault is a one-line :class:`ScenarioError` naming the file.
-
-    The file is opened in binary and at most :data:`MAX_FILE_BYTES` + 1 bytes are
-    read, so a huge file, ``/dev/zero`` or a never-ending pipe is refused at once.
-    Refused, each in one line naming ``path``: a missing or unreadable file, a
-    directory, more than :data:`MAX_FILE_BYTES` bytes, a NUL byte (a binary
-    file), text that is not UTF-8, invalid TOML, an integer literal too long to
-    convert, and arrays or inline tables nested deeper than :data:`MAX_DEPTH`
-    (the dotted path of the first too-deep value is named).
-
-    Examples
-    --------
-    >>> read_toml("no-such.toml", what="a readable file")  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    dsclab.design.errors.ScenarioError: no-such.toml: expected a readable file (...)
-    >>> import tempfile, pathlib
-    >>> f = pathlib.Path(tempfile.mkdtemp()) / "bin.toml"
-    >>> _ = f.write_bytes(b"name = 'x'" + bytes(1))
-    >>> read_toml(f, what="a scenario file")  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    dsclab.design.errors.ScenarioError: ...bin.toml: expected a text file (a NUL byte at offset 10: is it binary?)
-    """
-    path = Path(path)
-    where = str(path)
-    data = _read_capped(path, what)
-    nul = data.find(b"\x00")
-    if nul >= 0:
-        raise ScenarioError(where, "a text file", detail=f"a NUL byte at offset {nul}: is it binary?")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise ScenarioError(where, "UTF-8 text", detail=f"byte 0x{data[exc.start]:02x} on line "
-                                                        f"{line} is not UTF-8") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(where, "valid TOML", detail=str(exc)) from None
-    except RecursionError:
-        raise ScenarioError(where, f"arrays and tables nested at most {MAX_DEPTH} deep",
-                            detail="nested too deep to parse") from None
-    except ValueError as exc:   # e.g. an integer literal of more than 4300 digits
-        raise ScenarioError(where, "valid TOML", detail=" ".join(str(exc).split())[:200]) from None
-    _check_depth(where, doc)
-    return doc
-
-
-def _read_capped(path: Path, what: str) -> bytes:
-    """At most MAX_FILE_BYTES bytes of ``path``, else a one-line ScenarioError."""
-    where = str(path)
-    try:
-        # O_NONBLOCK: opening a FIFO without a writer must not hang
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except IsADirectoryError:
-        raise ScenarioError(where, what, detail="is a directory") from None
-    except OSError as exc:
-        raise ScenarioError(where, what, detail=exc.strerror or str(exc)) from None
-    try:
-        st = os.fstat(fd)
-        if stat.S_ISDIR(st.st_mode):
-            raise ScenarioError(where, what, detail="is a directory")
-        if stat.S_ISREG(st.st_mode) and st.st_size > MAX_FILE_BYTES:
-            raise ScenarioError(where, f"a file of at most {MAX_FILE_BYTES} bytes",
-                                detail=f"it has {st.st_size} bytes")
-        if hasattr(os, "set_blocking"):
-            os.set_blocking(fd, True)
-        with os.fdopen(fd, "rb", closefd=True) as fh:
-            fd = -1
-            data = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise ScenarioError(where, what, detail=exc.strerror or str(exc)) from None
-    finally:
-        if fd >= 0:
-            os.close(fd)
-    if len(data) > MAX_FILE_BYTES:
-        raise ScenarioError(where, f"a file of at most {MAX_FILE_BYTES} bytes",
-                            detail="it is larger (or endless)")
-    return data
-
-
-def _check_depth(where: str, doc: Mapping[str, Any]) -> None:
-    """Refuse values nested deeper than MAX_DEPTH (an explicit stack: no recursion)."""
-    stack: list[tuple[str, Any, int]] = [("", doc, 0)]
-    while stack:
-        name, value, depth = stack.pop()
-        if depth > MAX_DEPTH:
-            raise ScenarioError(f"{where}: {name}", f"arrays and tables nested at most "
-                                                    f"{MAX_DEPTH} deep")
-        if isinstance(value, Mapping):
-            stack += [(f"{name}.{k}" if name else str(k), v, depth + 1) for k, v in value.items()]
-        elif isinstance(value, list):
-            stack += [(f"{name}[{i}]", v, depth + 1) for i, v in enumerate(value)]
-
-
 @dataclass(frozen=True)
 class Initial:
-    """Initial state.  x2f(0) = x̄2(0) and x3f(0) = x̄3(0) always, by (16) and (23).
+    """Initial state: posture, reference pose, wheel velocities, currents, â(0), filters.
+
+    ``x2f`` and ``x3f`` are the DSC filter states x2f(0) of (16) and x3f(0) of
+    (23).  ``None`` (the default) starts each filter on its input, as (16) and
+    (23) state: x2f(0) = x̄2(0), x3f(0) = x̄3(0).  x̄3 depends on ẋ2f (through
+    Φ1), so x̄3(0) is evaluated with the x2f(0) the run starts from: the given
+    one, or x̄2(0) (then ẋ2f(0) = 0).  See
+    :func:`dsclab.design.initial.initial_state`.
 
     Examples
     --------
-    >>> Initial().robot
-    (1.5, 1.5, 1.5707963267948966)
+    >>> Initial().robot, Initial().x2f
+    ((1.5, 1.5, 1.5707963267948966), None)
+    >>> Initial.from_dict({**Initial().to_dict(), "x3f": [0, 0]}).x3f
+    (0.0, 0.0)
+    >>> "x2f" in Initial().to_dict()
+    False
     """
 
     robot: tuple[float, float, float] = (1.5, 1.5, math.pi / 2)
@@ -203,15 +93,26 @@ class Initial:
     wheel_velocity: tuple[float, float] = (0.0, 0.0)
     current: tuple[float, float] = (0.0, 0.0)
     ahat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    x2f: tuple[float, float] | None = None
+    x3f: tuple[float, float] | None = None
+
+    def __post_init__(self):
+        for name in ("x2f", "x3f"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, _check_vector(f"initial.{name}", value, 2))
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Initial":
         sizes = {"robot": 3, "reference": 3, "wheel_velocity": 2, "current": 2, "ahat": 4}
-        _check_table("initial", data, {k: True for k in sizes})
-        return cls(**{k: _check_vector(f"initial.{k}", data[k], n) for k, n in sizes.items()})
+        _check_table("initial", data, {**{k: True for k in sizes}, "x2f": False, "x3f": False})
+        return cls(**{k: _check_vector(f"initial.{k}", data[k], n) for k, n in sizes.items()},
+                   **{k: _check_vector(f"initial.{k}", data[k], 2)
+                      for k in ("x2f", "x3f") if k in data})
 
     def to_dict(self) -> dict[str, list[float]]:
-        return {f.name: list(getattr(self, f.name)) for f in fields(self)}
+        return {f.name: list(getattr(self, f.name)) for f in fields(self)
+                if getattr(self, f.name) is not None}
 
 
 @dataclass(frozen=True)
@@ -340,7 +241,9 @@ class SimulationOptions:
     generated C code does), with the plant integrated by RK4 under a
     zero-order hold of ``u``.
 
-    ``integrator``: ``"rk4"`` (compiled fixed-step RK4 at ``dt``), ``"adaptive"``
+    ``integrator``: ``"rk4"`` (compiled fixed-step RK4 at ``dt``), ``"euler"``
+    (compiled explicit Euler at ``dt``, first order: how the paper may have
+    integrated, for ``dsclab fit``), ``"adaptive"``
     (compiled Dormand–Prince 5(4) with ``rtol`` / ``atol``, sampled on the ``dt``
     grid by dense output), ``"cvodes"`` (CasADi's implicit BDF, for stiff gain
     sets) or ``"auto"`` (default: :meth:`resolved`).
@@ -438,8 +341,24 @@ class Scenario:
     controller: ControllerOptions = field(default_factory=ControllerOptions)
     description: str = ""
     assumptions: tuple[str, ...] = ()
+    #: Time of the simulation minus the time of the paper's figures at the same point (s):
+    #: the digitized curve at figure time t is compared with the simulation at
+    #: t + figure_time_offset.  Used only when comparing with the digitized curves.
+    figure_time_offset: float = 0.0
 
     def __post_init__(self):
+        offset = check_number("figure_time_offset", self.figure_time_offset)
+        if abs(offset) > MAX_FIGURE_TIME_OFFSET:
+            raise ScenarioError("figure_time_offset", f"a number of seconds in "
+                                f"[-{MAX_FIGURE_TIME_OFFSET:g}, {MAX_FIGURE_TIME_OFFSET:g}]",
+                                self.figure_time_offset)
+        object.__setattr__(self, "figure_time_offset", offset)
+        if self.controller.kind == "backstepping":
+            for name in ("x2f", "x3f"):
+                if getattr(self.initial, name) is not None:
+                    raise ScenarioError(f"initial.{name}", 'no value with controller.kind = '
+                                        '"backstepping"', detail="not used by the backstepping "
+                                        "controller: it has no filters")
         dist = self.disturbance
         if dist.kind != "none" and not self.simulation.duration / dist.hold <= MAX_STEPS:
             raise ScenarioError("disturbance.hold", "a hold giving at most 2**53 noise draws "
@@ -456,7 +375,7 @@ class Scenario:
         _check_table("", data, {
             "name": True, "description": False, "assumptions": False, "physical": True,
             "gains": True, "reference": True, "initial": False, "disturbance": False,
-            "simulation": False, "controller": False})
+            "simulation": False, "controller": False, "figure_time_offset": False})
         name = data["name"]
         if not isinstance(name, str) or not name:
             raise ScenarioError("name", "a non-empty string", name)
@@ -469,6 +388,7 @@ class Scenario:
         ref = _check_table("reference", data["reference"], {"segments": True})
         return cls(
             name=name, description=desc, assumptions=tuple(assumptions),
+            figure_time_offset=data.get("figure_time_offset", 0.0),
             physical=PhysicalParams.from_dict(data["physical"]),
             gains=Gains.from_dict(data["gains"]),
             reference=Schedule.from_list(ref["segments"]),
@@ -496,7 +416,7 @@ class Scenario:
     def load(cls, name_or_path: str | Path) -> "Scenario":
         """A built-in scenario by name (:data:`BUILTIN_SCENARIOS`) or a TOML file by path."""
         if str(name_or_path) in BUILTIN_SCENARIOS:
-            text = (_SCENARIO_DIR / "paper.toml").read_text(encoding="utf-8")
+            text = (_SCENARIO_DIR / _BUILTIN_FILES[str(name_or_path)]).read_text(encoding="utf-8")
             base = cls.from_dict(tomllib.loads(text))
             if str(name_or_path) == "paper-noise-free":
                 return base.with_noise(False).replace(name="paper-noise-free")
@@ -516,6 +436,8 @@ class Scenario:
             out["description"] = self.description
         if self.assumptions:
             out["assumptions"] = list(self.assumptions)
+        if self.figure_time_offset != 0.0:
+            out["figure_time_offset"] = self.figure_time_offset
         out.update({
             "physical": self.physical.to_dict(), "gains": self.gains.to_dict(),
             "initial": self.initial.to_dict(), "disturbance": self.disturbance.to_dict(),
@@ -588,8 +510,25 @@ class Scenario:
         return self.replace(disturbance=dist)
 
     def with_controller(self, **changes) -> "Scenario":
-        """The same scenario with some controller options changed (validated)."""
-        return self.replace(controller=dataclasses.replace(self.controller, **changes))
+        """The same scenario with some controller options changed (validated).
+
+        Switching to ``kind = "backstepping"`` drops ``initial.x2f`` and
+        ``initial.x3f``: that controller has no filters, so the baseline of a
+        fitted scenario runs from the same plant state.  (A scenario *file* or
+        :meth:`replace` that sets them together with backstepping is refused.)
+
+        Examples
+        --------
+        >>> s = Scenario.paper()
+        >>> s = s.replace(initial=dataclasses.replace(s.initial, x3f=(0.0, 0.0)))
+        >>> s.with_controller(kind="backstepping").initial.x3f is None
+        True
+        """
+        controller = dataclasses.replace(self.controller, **changes)
+        if controller.kind == "backstepping":
+            initial = dataclasses.replace(self.initial, x2f=None, x3f=None)
+            return self.replace(controller=controller, initial=initial)
+        return self.replace(controller=controller)
 
     def with_simulation(self, **changes) -> "Scenario":
         """The same scenario with some run options changed (validated)."""

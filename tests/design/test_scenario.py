@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from dsclab.design.errors import ScenarioError
-from dsclab.design.scenario import Disturbance, Scenario
+from dsclab.design.scenario import ControllerOptions, Disturbance, Scenario
 
 PAPER_TOML = (files("dsclab.design") / "scenarios" / "paper.toml").read_text(encoding="utf-8")
 
@@ -58,7 +58,7 @@ def test_paper_scenario_reference_segments():
     assert [s.omega_gain for s in segments] == [0.0, 0.0, 0.0, 0.2, -0.2, 0.0, 0.0]
 
 
-@pytest.mark.parametrize("name", ["paper", "paper-noise-free"])
+@pytest.mark.parametrize("name", ["paper", "paper-noise-free", "paper-fitted"])
 def test_toml_round_trip_gives_equal_scenario(name, tmp_path):
     scenario = Scenario.load(name)
     assert Scenario.from_dict(tomllib.loads(scenario.to_toml())) == scenario
@@ -111,7 +111,38 @@ BAD = [
     ("k2-nan", _sub(r"^k2 = 3\.0$", "k2 = nan"), "gains.k2"),
     ("k2-inf", _sub(r"^k2 = 3\.0$", "k2 = inf"), "gains.k2"),
     ("kt1-minus-inf", _sub(r"^kt1 = 0\.2613$", "kt1 = -inf"), "physical.kt1"),
-    ("integrator", _sub(r'^integrator = "auto"$', 'integrator = "euler"'), "simulation.integrator"),
+    ("integrator", _sub(r'^integrator = "auto"$', 'integrator = "rk5"'), "simulation.integrator"),
+    ("euler-sampled", _sub(r'^integrator = "auto"$',
+                           'integrator = "euler"\ndiscretization = "euler"'),
+     "simulation.discretization"),
+    ("x2f-one-number", _sub(r"^ahat = .*$", "ahat = [0.0, 0.0, 0.0, 0.0]\nx2f = [1.0]"),
+     "initial.x2f"),
+    ("x2f-three-numbers", _sub(r"^ahat = .*$", "ahat = [0.0, 0.0, 0.0, 0.0]\nx2f = [1, 2, 3]"),
+     "initial.x2f"),
+    ("x2f-scalar", _sub(r"^ahat = .*$", "ahat = [0.0, 0.0, 0.0, 0.0]\nx2f = 1.0"),
+     "initial.x2f"),
+    ("x3f-nan", _sub(r"^ahat = .*$", "ahat = [0.0, 0.0, 0.0, 0.0]\nx3f = [nan, 0.0]"),
+     "initial.x3f[0]"),
+    ("x3f-bool", _sub(r"^ahat = .*$", "ahat = [0.0, 0.0, 0.0, 0.0]\nx3f = [0.0, true]"),
+     "initial.x3f[1]"),
+    ("x3f-string", _sub(r"^ahat = .*$", 'ahat = [0.0, 0.0, 0.0, 0.0]\nx3f = "zero"'),
+     "initial.x3f"),
+    ("x2f-with-backstepping", _sub(r"^ahat = .*$", "ahat = [0.0, 0.0, 0.0, 0.0]\nx2f = [0, 0]"
+                                   "\n[controller]\nkind = \"backstepping\""), "initial.x2f"),
+    ("x3f-with-backstepping", _sub(r"^ahat = .*$", "ahat = [0.0, 0.0, 0.0, 0.0]\nx3f = [0, 0]"
+                                   "\n[controller]\nkind = \"backstepping\""), "initial.x3f"),
+    ("offset-above-1", _sub(r"^\[physical\]$", "figure_time_offset = 1.5\n[physical]"),
+     "figure_time_offset"),
+    ("offset-below-minus-1", _sub(r"^\[physical\]$", "figure_time_offset = -1.01\n[physical]"),
+     "figure_time_offset"),
+    ("offset-nan", _sub(r"^\[physical\]$", "figure_time_offset = nan\n[physical]"),
+     "figure_time_offset"),
+    ("offset-inf", _sub(r"^\[physical\]$", "figure_time_offset = inf\n[physical]"),
+     "figure_time_offset"),
+    ("offset-string", _sub(r"^\[physical\]$", 'figure_time_offset = "0.1 s"\n[physical]'),
+     "figure_time_offset"),
+    ("offset-bool", _sub(r"^\[physical\]$", "figure_time_offset = true\n[physical]"),
+     "figure_time_offset"),
     ("integrator-dopri", _sub(r'^integrator = "auto"$', 'integrator = "dopri5"'),
      "simulation.integrator"),
     ("rtol-zero", _sub(r"^rtol = 1e-9$", "rtol = 0"), "simulation.rtol"),
@@ -251,7 +282,7 @@ def test_bad_files_are_one_line_naming_the_file(tmp_path, content, needle):
 
 def test_file_size_cap_is_read_with_a_limit(tmp_path, monkeypatch):
     """Above the cap nothing past MAX_FILE_BYTES + 1 bytes is read (an endless stream)."""
-    import dsclab.design.scenario as mod
+    import dsclab.design.toml_input as mod
     monkeypatch.setattr(mod, "MAX_FILE_BYTES", 100)
     f = tmp_path / "big.toml"
     f.write_bytes(b"# " + b"x" * 200)
@@ -312,7 +343,7 @@ def test_segment_count_is_capped():
     assert len(Schedule.from_list(segs[:MAX_SEGMENTS]).segments) == MAX_SEGMENTS
 
 
-@pytest.mark.parametrize("integrator", ["auto", "rk4", "adaptive", "cvodes"])
+@pytest.mark.parametrize("integrator", ["auto", "rk4", "euler", "adaptive", "cvodes"])
 def test_every_integrator_name_loads(tmp_path, integrator):
     s = Scenario.load(_edited(tmp_path, 'integrator = "auto"', f'integrator = "{integrator}"'))
     assert s.simulation.integrator == integrator
@@ -329,3 +360,115 @@ def test_paper_integrator_is_auto_and_resolves_by_noise():
     assert euler.resolved(noise=False) == "rk4"
     with pytest.raises(ScenarioError, match=r"^simulation\.discretization:"):
         opts.__class__(integrator="adaptive", discretization="euler")
+
+    assert "euler" not in BATCH_INTEGRATORS
+    with pytest.raises(ScenarioError, match=r'^simulation\.discretization:.*"euler"'):
+        opts.__class__(integrator="euler", discretization="rk4")
+
+
+def test_every_integrator_of_the_tuple_loads_and_unknown_ones_do_not():
+    from dsclab.design.scenario import INTEGRATORS, SimulationOptions
+    assert INTEGRATORS == ("auto", "rk4", "euler", "adaptive", "cvodes")
+    for name in INTEGRATORS:
+        assert SimulationOptions(integrator=name).integrator == name
+    assert SimulationOptions(integrator="euler").resolved(noise=True) == "euler"
+    with pytest.raises(ScenarioError, match=r"^simulation\.integrator:"):
+        SimulationOptions(integrator="Euler")
+
+
+# --- the filter initial states and the figure time offset -------------------------------
+
+def test_the_shipped_files_document_the_new_fields_without_setting_them():
+    """paper.toml only comments on x2f, x3f, figure_time_offset: its values stay the paper's."""
+    assert re.search(r"^# x2f = \[", PAPER_TOML, re.MULTILINE)
+    assert re.search(r"^# x3f = \[", PAPER_TOML, re.MULTILINE)
+    assert re.search(r"^# figure_time_offset = ", PAPER_TOML, re.MULTILINE)
+    doc = tomllib.loads(PAPER_TOML)
+    assert "x2f" not in doc["initial"] and "figure_time_offset" not in doc
+    paper = Scenario.paper()
+    assert paper.initial.x2f is None and paper.initial.x3f is None
+    assert paper.figure_time_offset == 0.0
+    assert "figure_time_offset" not in paper.to_dict() and "x2f" not in paper.to_dict()["initial"]
+
+
+def test_filter_states_and_offset_round_trip(tmp_path):
+    paper = Scenario.paper()
+    s = paper.replace(initial=dataclasses.replace(paper.initial, x2f=(0.5, -0.25)),
+                      figure_time_offset=-0.125)
+    doc = s.to_dict()
+    assert doc["initial"]["x2f"] == [0.5, -0.25] and "x3f" not in doc["initial"]
+    assert doc["figure_time_offset"] == -0.125
+    assert Scenario.load(s.save(tmp_path / "fitted.toml")) == s
+    assert s != paper
+    s3 = paper.replace(initial=dataclasses.replace(paper.initial, x3f=(0.0, 1)))
+    assert s3.initial.x3f == (0.0, 1.0)
+    assert Scenario.from_dict(tomllib.loads(s3.to_toml())) == s3
+
+
+@pytest.mark.parametrize("offset", [-1.0, 1, 0.0, 1e-3])
+def test_figure_time_offset_bounds_are_inclusive(offset):
+    assert Scenario.paper().replace(figure_time_offset=offset).figure_time_offset == offset
+
+
+def test_filter_states_are_refused_for_backstepping_when_set_together():
+    paper = Scenario.paper()
+    bs = ControllerOptions(kind="backstepping")
+    with_x2f = dataclasses.replace(paper.initial, x2f=(0.0, 0.0))
+    with pytest.raises(ScenarioError) as info:
+        paper.replace(controller=bs, initial=with_x2f)
+    msg = str(info.value)
+    assert msg.startswith("initial.x2f:") and "backstepping" in msg and "no filters" in msg
+    assert "\n" not in msg
+    with pytest.raises(ScenarioError, match=r"^initial\.x3f:"):
+        paper.with_controller(kind="backstepping").replace(
+            initial=dataclasses.replace(paper.initial, x3f=(0.0, 0.0)))
+    # without them backstepping loads as before
+    assert paper.with_controller(kind="backstepping").controller.kind == "backstepping"
+
+
+def test_switching_to_backstepping_drops_the_filter_states_and_nothing_else():
+    """The baseline of a fitted scenario (dsclab paper, --controller backstepping)."""
+    paper = Scenario.paper()
+    fitted = paper.replace(initial=dataclasses.replace(
+        paper.initial, x2f=(0.1, 0.2), x3f=(0.3, 0.4), current=(1.0, -1.0)),
+        figure_time_offset=0.05)
+    bs = fitted.with_controller(kind="backstepping")
+    assert bs.initial.x2f is None and bs.initial.x3f is None
+    assert bs.initial.current == (1.0, -1.0) and bs.figure_time_offset == 0.05
+    assert bs.with_controller(kind="dsc").initial.x2f is None      # dropped, not hidden
+    # other controller changes keep them
+    assert fitted.with_controller(adaptation="e-mod").initial.x3f == (0.3, 0.4)
+
+
+def test_initial_refuses_bad_filter_vectors_built_in_code():
+    from dsclab.design.scenario import Initial
+    with pytest.raises(ScenarioError, match=r"^initial\.x2f:"):
+        Initial(x2f=(1.0,))
+    with pytest.raises(ScenarioError, match=r"^initial\.x3f\[0\]:"):
+        Initial(x3f=(math.inf, 0.0))
+
+
+# --- built-in scenarios ----------------------------------------------------------------
+
+def test_paper_fitted_is_a_builtin_shipped_with_the_package():
+    from dsclab.design.scenario import BUILTIN_SCENARIOS
+    assert BUILTIN_SCENARIOS == ("paper", "paper-noise-free", "paper-fitted")
+    assert (files("dsclab.design") / "scenarios" / "paper-fitted.toml").is_file()
+    fitted = Scenario.load("paper-fitted")
+    assert fitted.name == "paper-fitted"
+    # the paper's reference and initial posture: it is compared with the figures
+    assert fitted.reference == Scenario.paper().reference
+    assert fitted.initial.robot == Scenario.paper().initial.robot
+
+
+def test_paper_and_paper_noise_free_do_not_read_the_fitted_file(monkeypatch, tmp_path):
+    import dsclab.design.scenario as mod
+    fake = tmp_path / "scenarios"
+    fake.mkdir()
+    (fake / "paper.toml").write_text(PAPER_TOML, encoding="utf-8")
+    (fake / "paper-fitted.toml").write_text(PAPER_TOML.replace('name = "paper"',
+                                                               'name = "other"'), encoding="utf-8")
+    monkeypatch.setattr(mod, "_SCENARIO_DIR", fake)
+    assert Scenario.load("paper").name == "paper"
+    assert Scenario.load("paper-noise-free").name == "paper-noise-free"
+    assert Scenario.load("paper-fitted").name == "other"

@@ -38,8 +38,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
                      help="integration step in s (default: scenario, 0.001 for the paper)")
     sim.add_argument("--duration", type=positive_float("duration"), default=None,
                      help="simulated time in s (default: scenario, 60 for the paper)")
-    sim.add_argument("--integrator", choices=("auto", "rk4", "adaptive", "cvodes"), default=None,
-                     help="fixed-step compiled RK4 at --dt, compiled Dormand-Prince 5(4) with "
+    sim.add_argument("--integrator", choices=("auto", "rk4", "euler", "adaptive", "cvodes"),
+                     default=None,
+                     help="fixed-step compiled RK4 at --dt, explicit (first-order) Euler at "
+                          "--dt, compiled Dormand-Prince 5(4) with "
                           "the scenario's rtol/atol (sampled every --dt), CasADi's implicit "
                           "cvodes for stiff gain sets, or auto: adaptive with the disturbance "
                           "off, rk4 with it on (default: scenario)")

@@ -1,4 +1,4 @@
-"""Closed-loop simulation of a scenario: compiled RK4, compiled DOP853 (:mod:`.adaptive`) or cvodes.
+"""Closed-loop simulation of a scenario: compiled RK4 or Euler, DOP853 (:mod:`.adaptive`), cvodes.
 
 ``simulation.integrator = "auto"`` (the default) runs the adaptive integrator
 when the disturbance is off and RK4 otherwise
@@ -57,6 +57,7 @@ _GENTLER = "gentler gains (larger tau2/tau3 or delta1/delta2, smaller gamma)"
 #: What to try after a divergence, by integrator: never the integrator already in use.
 HINTS = {
     "rk4": f"try --integrator cvodes, a smaller --dt, or {_GENTLER}",
+    "euler": f"try --integrator rk4, a smaller --dt, or {_GENTLER}",
     "cvodes": (f"try tighter simulation.rtol / simulation.atol, --integrator rk4 with a "
                f"smaller --dt, or {_GENTLER}"),
     "adaptive": (f"try tighter simulation.rtol / simulation.atol, --integrator cvodes, "
@@ -117,7 +118,7 @@ def resolve_integrator(scenario: Scenario, *, controller_lib: bool = False,
     ``"auto"`` is :meth:`~dsclab.design.scenario.SimulationOptions.resolved` with
     the scenario's disturbance, except that it stays ``"rk4"`` when the compiled
     adaptive driver is not available (``native`` false: no C compiler or
-    ``force_vm``).
+    ``force_vm``).  ``"euler"`` and the other names are returned as they are.
 
     Examples
     --------
@@ -161,7 +162,9 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     Trace
         On the ``dt`` grid whatever the integrator; ``meta["integrator"]`` is the
         integrator that ran (``"auto"`` resolved, the request in
-        ``meta["integrator_requested"]``); the adaptive integrator adds
+        ``meta["integrator_requested"]``); ``meta["figure_time_offset"]`` is the
+        scenario's (what :func:`dsclab.verify.studies.paper_data.compare` shifts
+        the digitized curves by); the adaptive integrator adds
         ``meta["step_statistics"]`` (accepted and rejected steps, right-hand-side
         evaluations, hard stops, rtol, atol).
 
@@ -176,7 +179,9 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
         and the solver's message, and the partial trace up to the last good
         sample.  Never reported as a divergence.
     ScenarioError
-        For ``integrator = "adaptive"`` without a C compiler (or with ``force_vm``).
+        For ``integrator = "adaptive"`` without a C compiler (or with ``force_vm``),
+        and for ``integrator = "euler"`` with ``controller_lib`` (a library is a
+        sampled-data controller, whose plant is integrated by RK4).
     """
     from .budget import check_trace
     check_trace(scenario)  # BudgetError before any array: see dsclab.verify.sim.budget
@@ -190,12 +195,16 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     Y = np.empty((len(Y_NAMES), n + 1))
     X[:, 0] = initial_state(scenario)
     t0 = time.perf_counter()
+    integrator = resolve_integrator(scenario, controller_lib=controller_lib is not None)
+    if integrator == "euler" and controller_lib is not None:
+        raise ScenarioError("simulation.integrator", '"rk4" or "auto" with --controller-lib '
+                            "(a compiled controller is sampled-data; its plant is integrated "
+                            "by rk4)", opts.integrator)
     if controller_lib is not None:
         from .controller_lib import load_controller_library
         lib = load_controller_library(controller_lib)
         lib.check_scenario(scenario)
     integ = None
-    integrator = resolve_integrator(scenario, controller_lib=controller_lib is not None)
     if integrator == "adaptive":
         integ = adaptive_for(scenario, chunk=chunk, force_vm=force_vm)
         # the same rule once it is known whether the driver is compiled C
@@ -212,7 +221,8 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
             "discretization": opts.discretization, "controller": scenario.controller.kind,
             "adaptation": scenario.controller.adaptation,
             "duration": opts.duration, "noise": scenario.disturbance.kind != "none",
-            "seed": scenario.disturbance.seed}
+            "seed": scenario.disturbance.seed,
+            "figure_time_offset": scenario.figure_time_offset}
     if controller_lib is not None:
         meta["controller_lib"] = str(controller_lib)
     stats: dict = {}
@@ -228,16 +238,17 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
         # cvodes uses the compiled outputs function of the same build (cached on disk)
         roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm,
                              discretization=opts.discretization, controller_lib=controller_lib,
-                             controller=scenario.controller)
+                             controller=scenario.controller,
+                             method="euler" if integrator == "euler" else "rk4")
         binary, outputs = roll.binary, roll.outputs_fn
-        if integrator == "rk4":
+        if integrator in ("rk4", "euler"):
             native = roll.binary.native or controller_lib is not None
-            runner = _rk4_chunks(roll, p, dt, t, tau_d, X, Y)
+            runner = _fixed_step_chunks(roll, p, dt, t, tau_d, X, Y)
         else:
             native = compiled_rhs(scenario, force_vm=force_vm)[1]  # its right-hand side is C
             runner = cvodes_chunks(scenario, p, t, X, chunk=chunk, force_vm=force_vm)
     meta.update(native=native, compile_seconds=binary.compile_seconds)
-    fills_y = integrator in ("rk4", "adaptive")   # the chunk functions return Y themselves
+    fills_y = integrator in ("rk4", "euler", "adaptive")   # their chunks return Y themselves
     mapped: dict[int, ca.Function] = {}
 
     def diverged(k: int, name: str, value: float) -> DivergenceError:
@@ -309,7 +320,7 @@ def _add_stats(meta: dict, stats: dict, opts) -> None:
         meta["step_statistics"] = {**stats, "rtol": opts.rtol, "atol": opts.atol}
 
 
-def _rk4_chunks(roll: Rollout, p, dt, t, tau_d, X, Y):
+def _fixed_step_chunks(roll: Rollout, p, dt, t, tau_d, X, Y):
     """Advance X, Y chunk by chunk; yields the (start, stop) sample range just done.
 
     The compiled chunk is evaluated through a CasADi ``FunctionBuffer`` bound to

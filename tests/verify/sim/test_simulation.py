@@ -150,3 +150,20 @@ def test_the_first_bad_sample_is_an_output_before_the_next_state():
     assert _first_bad(X, Y, 1e6) == (1, Y_NAMES[0], -1e17)
     Y[0, 1] = 0.0
     assert _first_bad(X, Y, 1e6) == (1, X_NAMES[0], np.inf)
+
+
+# --- the fields dsclab fit writes: filter initial states, the figure time offset ----------
+
+def test_simulate_starts_from_the_given_filter_states_and_records_the_offset():
+    import dataclasses
+    from dsclab.verify.studies.paper_data import compare
+    base = Scenario.load("paper-noise-free").with_simulation(duration=1.0, integrator="rk4")
+    s = base.replace(initial=dataclasses.replace(base.initial, x3f=(0.0, 0.0)),
+                     figure_time_offset=0.25)
+    tr, plain = simulate(s), simulate(base)
+    assert tr.x3f[:, 0].tolist() == [0.0, 0.0] and plain.x3f[:, 0].tolist() != [0.0, 0.0]
+    # x3f(0) = 0 lowers the initial voltage spike (issue 15: 26 V -> 16 V on the paper run)
+    assert np.max(np.abs(tr.u[:, 0])) < np.max(np.abs(plain.u[:, 0]))
+    assert tr.meta["figure_time_offset"] == 0.25 and plain.meta["figure_time_offset"] == 0.0
+    assert compare(tr).to_dict() == compare(tr, time_offset=0.25).to_dict()
+    assert compare(tr).to_dict() != compare(tr, time_offset=0.0).to_dict()
