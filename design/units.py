@@ -74,7 +74,7 @@ CORRECTED: Mapping[str, tuple[float, str, sp.Expr]] = MappingProxyType(dict(PRIN
     "k_t": (0.2613,) + _KT_SI, "d_m": (0.5, "N·m", _TORQUE),
 })
 
-#: u1 = u2 at t = 60 s read from Fig. 3(a) (``verify/report/data/fig3_digitized.csv``: 6.748 V;
+#: u1 = u2 at t = 60 s read from Fig. 3(a) (``verify/studies/data/fig3_digitized.csv``: 6.748 V;
 #: 6.76-6.77 V over 58.5-59.5 s), with its reading uncertainty, in volts.
 FIG3A_FINAL_VOLTAGE = MappingProxyType({"value": 6.75, "uncertainty": 0.1})
 

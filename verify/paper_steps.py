@@ -68,7 +68,7 @@ def _step_simulate(ctx: PaperContext) -> None:
 
 
 def _step_compare(ctx: PaperContext) -> None:
-    from .report.paper_data import compare, compares_with_paper
+    from .studies.paper_data import compare, compares_with_paper
     texts, data = [], {}
     if not compares_with_paper(ctx.scenario):
         # the digitized curves belong to another manoeuvre: distances to them mean nothing

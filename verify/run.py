@@ -75,7 +75,7 @@ def run_simulation(scenario: Scenario, out: str | Path, *, progress: bool = Fals
     """Simulate ``scenario`` and write ``trace.npz``, ``summary.json`` (and the figures) to ``out``.
 
     The figures (``fig2.png``, ``fig3.png``) carry the paper's digitized curves
-    only when :func:`~dsclab.verify.report.paper_data.compares_with_paper`
+    only when :func:`~dsclab.verify.studies.paper_data.compares_with_paper`
     holds for ``scenario``.
 
     A diverged run writes ``trace_partial.npz`` (finite samples only) and a

@@ -52,7 +52,7 @@ def test_printed_values_are_the_scenario_values():
 
 
 def test_fig3a_voltage_matches_the_digitized_curve():
-    from dsclab.verify.report.paper_data import UNCERTAINTY, paper_curves
+    from dsclab.verify.studies.paper_data import UNCERTAINTY, paper_curves
     c = paper_curves()
     u1_60 = float(c.fig3["u1"][np.argmin(abs(c.t - 60.0))])
     assert abs(u1_60 - units.FIG3A_FINAL_VOLTAGE["value"]) < 0.01

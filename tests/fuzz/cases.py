@@ -274,6 +274,11 @@ def _segment_cases(base) -> list[Case]:
 def _combination_cases(base) -> list[Case]:
     combos = {
         "euler-with-cvodes": {"simulation": {"discretization": "euler", "integrator": "cvodes"}},
+        "euler-integrator": {"simulation": {"integrator": "euler"}},
+        "euler-integrator-sampled": {"simulation": {"integrator": "euler",
+                                                    "discretization": "rk4"}},
+        "euler-integrator-backstepping": {"simulation": {"integrator": "euler"},
+                                          "controller": {"kind": "backstepping"}},
         "backstepping-sampled": {"simulation": {"discretization": "rk4"},
                                  "controller": {"kind": "backstepping"}},
         "dt-above-duration": {"simulation": {"dt": 0.1, "duration": 0.05}},
@@ -396,6 +401,8 @@ _TUNE_BASE = ("tune", "--scenario", "{scenario}", "--t0", "0", "--vary", "k1", "
               "--max-iter", "1", "--seeds", "1", "--validation-seeds", "0", "--workers", "1",
               "--out", "{dir}/out", "--progress", "off")
 _ANA_BASE = ("analyze", "--scenario", "{scenario}", "--progress", "off")
+_FIT_BASE = ("fit", "--scenario", "{scenario}", "--starts", "1", "--screen", "1",
+             "--max-evaluations", "1", "--workers", "1", "--out", "{dir}/out", "--progress", "off")
 
 #: --vary specs, valid-but-odd and malformed.
 VARY_SPECS = {
@@ -435,6 +442,7 @@ def option_cases() -> list[Case]:
               Case("opt-simulate-backstepping-euler", (*_SIM_BASE, "--controller", "backstepping",
                                                        "--discretization", "euler"), base_text()),
               Case("opt-simulate-cvodes", (*_SIM_BASE, "--integrator", "cvodes"), base_text()),
+              Case("opt-simulate-euler", (*_SIM_BASE, "--integrator", "euler"), base_text()),
               Case("opt-simulate-cvodes-noise-off", (*_SIM_BASE, "--integrator", "cvodes",
                                                      "--noise", "off"), base_text()),
               Case("opt-simulate-diverges", (*_SIM_BASE, "--dt", "0.03"), base_text()),
@@ -494,6 +502,31 @@ def option_cases() -> list[Case]:
         "--vary": {"empty": "", "unknown": "k9", "comma-only": ",", "twice": "k1,k1",
                    "nul": "k1\x00", "long": "k1," * 2000}})
     cases += [Case("opt-tune-vary-and-all", (*_TUNE_BASE, "--all"), base_text())]
+    cases += _opt_cases("fit", _FIT_BASE, {
+        "--starts": "number", "--screen": "number", "--max-evaluations": "number",
+        "--seed": "number", "--until": "number", "--workers": "number", "--progress": "choice",
+        "--out": "path",
+        "--release": {"empty": "", "unknown": "k9", "always-free": "delta1", "twice": "k1",
+                      "prior-zero": "k1=0", "prior-negative": "k1=-5%", "prior-word": "k1=abc",
+                      "prior-nan": "k1=nan", "prior-huge": "k1=1e400%", "nul": "k1\x00",
+                      "long": "k" * 5000, "unicode": "k\u0131"},
+        "--hypotheses": {"missing": "{dir}/nope.toml", "dir": "{dir}", "nul": "a\x00b",
+                         "empty-path": "", "bad": "{dir}/h.toml"}})
+    hyp_files = {"not-toml": b"[[hypothesis]\n", "no-table": b"name = 'x'\n",
+                 "unknown-key": b"[[hypothesis]]\nname='a'\nintegrator='rk4'\ndt=0.01\n"
+                                b"disturbance=false\ncolour=1\n",
+                 "bad-dt": b"[[hypothesis]]\nname='a'\nintegrator='rk4'\ndt=0.03\n"
+                           b"disturbance=false\n",
+                 "hostile-name": b"[[hypothesis]]\nname='<script>alert(1)</script>'\n"
+                                 b"integrator='rk4'\ndt=0.01\ndisturbance=false\n",
+                 "too-many": b"".join(b"[[hypothesis]]\nname='h%d'\nintegrator='rk4'\n"
+                                      b"dt=0.01\ndisturbance=false\n" % i for i in range(40)),
+                 "binary": bytes(range(256)),
+                 "deep": b"[[hypothesis]]\nname = " + b"[" * 5000 + b"]" * 5000}
+    for label, body in hyp_files.items():
+        cases.append(Case(f"opt-fit-hypotheses-file-{label}",
+                          (*_FIT_BASE, "--hypotheses", "{dir}/h.toml"), base_text(),
+                          files=(("h.toml", body),)))
     cases += _opt_cases("sensitivity", _SENS_BASE, {
         "--method": {**BAD_CHOICES, "Morris": "Morris"}, "--n": "number", "--seed": "number",
         "--t0": {**BAD_NUMBERS, "beyond": "1000"}, "--workers": "number",
@@ -587,7 +620,7 @@ def loader_cases_for_every_command() -> list[Case]:
     argvs = {"paper": ("paper", "--scenario", "{scenario}", "--out", "{dir}/out"),
              "codegen": _GEN_BASE, "analyze": _ANA_BASE, "sweep": _SWEEP_BASE,
              "montecarlo": _MC_BASE, "sensitivity": _SENS_BASE, "guarantee": _GUAR_BASE,
-             "tune": _TUNE_BASE,
+             "tune": _TUNE_BASE, "fit": _FIT_BASE,
              "report": ("report", "--scenario", "{scenario}", "--out", "{dir}/out")}
     return [Case(f"loader-{cmd}-{label}", argv, body, timeout=60.0)
             for cmd, argv in argvs.items() for label, body in broken.items()]

@@ -71,7 +71,7 @@ def test_the_main_job_runs_a_scenario_shorter_than_the_settling_time(tmp_path):
 
 
 def test_the_comparison_step_flags_panels_and_skips_other_manoeuvres(tmp_path):
-    from dsclab.verify.report.paper_data import compares_with_paper
+    from dsclab.verify.studies.paper_data import compares_with_paper
     paper = Scenario.load("paper").with_simulation(duration=2.0)
     ctx = SimpleNamespace(scenario=paper, out=tmp_path, progress=False, files={}, lines=[],
                           runs={})

@@ -48,7 +48,7 @@ EXIT_STATUSES = {0: "done", 1: "diverged, integrator failed, or a check/study fo
 
 #: The subcommands, in the order ``dsclab --help`` lists them; each is the module of that name.
 COMMANDS = ("simulate", "paper", "check", "codegen", "analyze", "complexity", "report", "sweep",
-            "sensitivity", "montecarlo", "guarantee", "tune")
+            "sensitivity", "montecarlo", "guarantee", "tune", "fit")
 
 _EPILOG = """\
 examples:
@@ -72,6 +72,8 @@ examples:
   dsclab guarantee --scenario paper       Theorem 1 in numbers: zeta, epsilon, V(0), the bound vs the run
   dsclab tune --all --out out/tune        gains designed with exact gradients (IPOPT / L-BFGS-B)
   dsclab tune --certified                 gains for which Theorem 1 says something
+  dsclab fit --out out/fit                infer delta1, delta2, x2f(0), ... from Fig. 2 and Fig. 3
+  dsclab fit --release gamma4=20%         does one misprinted constant explain the rest?
   dsclab simulate --help                  options of one command
 
 exit status: 0 done, 1 diverged / integrator failed / a check failed, 2 bad input

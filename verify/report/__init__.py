@@ -1,9 +1,10 @@
-"""dsclab.verify.report — the paper reproduced and explained: Fig. 2 and Fig. 3, the digitized paper data and comparison, and the derivation report (notebook and HTML page).
+"""dsclab.verify.report — the paper reproduced and explained: Fig. 2 and Fig. 3 and the derivation report (notebook and HTML page).
 
 Public names (imported on first use):
 
 - :func:`fig2`, :func:`fig3`, :func:`save_figures` — the paper's figures from a trace;
-- :func:`paper_curves`, :func:`compare` — the digitized curves, rms difference per panel;
+- the digitized curves and the rms difference per panel are in
+  :mod:`dsclab.verify.studies.paper_data` (:func:`~dsclab.verify.studies.paper_data.compare`);
 - :func:`build_report` (``dsclab report``) — executes the notebook source
   ``derivation.py`` and renders :func:`render_html`; display objects in ``notebook``.
 
@@ -18,8 +19,6 @@ from ..sim.lazy import lazy_exports
 
 _EXPORTS = {
     "fig2": "figures", "fig3": "figures", "save_figures": "figures",
-    "paper_curves": "paper_data", "compare": "paper_data", "PaperCurves": "paper_data",
-    "Comparison": "paper_data",
     "build_report": "build", "ReportResult": "build", "ReportError": "build",
     "render_html": "html_page",
 }

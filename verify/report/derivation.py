@@ -584,7 +584,7 @@ checks.run("section4-units", "section4-kt")
 # %%
 from dsclab.verify import DivergenceError, IntegratorError, simulate
 from dsclab.verify.report.figures import fig2, fig3
-from dsclab.verify.report.paper_data import compare
+from dsclab.verify.studies.paper_data import compare
 
 
 def run(s, key):

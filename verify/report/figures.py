@@ -2,13 +2,13 @@
 
 Each figure is a 2×2 :class:`matplotlib.figure.Figure` laid out like the paper's.  The
 simulation is drawn as lines (solid for the first signal of a panel, dash-dot for the
-second, as in the paper), the digitized paper curves of :mod:`dsclab.verify.report.paper_data`
+second, as in the paper), the digitized paper curves of :mod:`dsclab.verify.studies.paper_data`
 as small hollow markers labelled ``"paper, digitized ..."``, and an optional second
 trace (``other``) as thin dark lines (dashed; dotted for a panel's second signal).
 
 The digitized curves are drawn only for a run that can be compared with them:
 by default (``paper="auto"``) when
-:func:`~dsclab.verify.report.paper_data.compares_with_paper` holds for the
+:func:`~dsclab.verify.studies.paper_data.compares_with_paper` holds for the
 scenario (or, without one, the trace), i.e. the run tracks the paper's reference
 from the paper's initial state; a custom scenario gets its own curves only, and
 the title says so.  The trajectory panel has equal x and y scales, so a circle
@@ -48,7 +48,7 @@ from matplotlib.ticker import ScalarFormatter
 from ...design.scenario import Scenario
 from ...design.usertext import mpl_literal
 from ..sim.trace import DPI, Trace
-from .paper_data import PaperCurves, compares_with_paper, paper_curves
+from ..studies.paper_data import PaperCurves, compares_with_paper, paper_curves
 
 __all__ = ["fig2", "fig3", "save_figures", "resolve_paper", "coincides", "COINCIDE_RTOL",
            "COINCIDES_NOTE", "DPI"]
@@ -77,8 +77,8 @@ def resolve_paper(paper, trace: Trace, scenario: Scenario | None = None) -> Pape
     Parameters
     ----------
     paper : "auto", PaperCurves or None
-        ``"auto"``: :func:`~dsclab.verify.report.paper_data.paper_curves` when
-        :func:`~dsclab.verify.report.paper_data.compares_with_paper` holds for
+        ``"auto"``: :func:`~dsclab.verify.studies.paper_data.paper_curves` when
+        :func:`~dsclab.verify.studies.paper_data.compares_with_paper` holds for
         ``scenario`` (or, when it is None, for ``trace``), else None.  A
         :class:`PaperCurves` is used as given; None draws no paper curve.
     trace, scenario

@@ -394,14 +394,14 @@ def tracking_table(runs: Sequence[tuple[str, Any]], *, duration: float,
 def comparison_note(comparison: Any, *, what: str = "the simulation") -> Note | None:
     """A :class:`Note` naming the panels of a paper comparison that are flagged, or ``None``.
 
-    ``comparison`` is a :class:`~dsclab.verify.report.paper_data.Comparison`; a
+    ``comparison`` is a :class:`~dsclab.verify.studies.paper_data.Comparison`; a
     panel is flagged when its rms difference to the paper exceeds
-    :data:`~dsclab.verify.report.paper_data.FLAG_RATIO` times its reading
+    :data:`~dsclab.verify.studies.paper_data.FLAG_RATIO` times its reading
     uncertainty (:meth:`Comparison.flagged`, :meth:`Comparison.summary_line`).
 
     Examples
     --------
-    >>> from dsclab.verify.report.paper_data import Comparison, PanelDiff
+    >>> from dsclab.verify.studies.paper_data import Comparison, PanelDiff
     >>> c = Comparison(rows=[PanelDiff('a4_hat', 3, 0.5, 1.0, 0.2, 4.5, 't', 5.0, 0.1)])
     >>> print(comparison_note(c, what='the DSC run').markdown)  # doctest: +ELLIPSIS
     **Flagged, the DSC run:** 1 of 1 panel differs ... a4\\_hat 5x\\.

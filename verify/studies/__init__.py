@@ -9,7 +9,9 @@ to exit statuses.  Public names (imported on first use):
   :func:`local_sensitivity` and :func:`global_sensitivity` (``dsclab sensitivity``),
   :func:`montecarlo` (``dsclab montecarlo``), :func:`complexity` (``dsclab complexity``,
   Remark 3), :func:`analyze` (``dsclab analyze``), :func:`remark5_study` (Remark 5),
-  :func:`adaptation_study` (Remark 6).
+  :func:`adaptation_study` (Remark 6), :func:`fit` (``dsclab fit``);
+- :func:`paper_curves`, :func:`compare` — the digitized Fig. 2 and Fig. 3 and the rms
+  difference of a run to them, per panel (:mod:`~dsclab.verify.studies.paper_data`).
 
 Examples
 --------
@@ -33,6 +35,9 @@ _EXPORTS = {
     "error_dynamics": "error_dynamics", "find_equilibrium": "error_dynamics",
     "remark5_study": "remark5", "Remark5Study": "remark5",
     "adaptation_study": "adaptation", "AdaptationStudy": "adaptation",
+    "fit": "fit", "FitResult": "fit",
+    "paper_curves": "paper_data", "compare": "paper_data", "PaperCurves": "paper_data",
+    "Comparison": "paper_data",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

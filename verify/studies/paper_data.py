@@ -8,7 +8,7 @@ paper next to how precisely the paper could be read (:data:`UNCERTAINTY`), their
 whose rms difference exceeds :data:`FLAG_RATIO` times the reading uncertainty.
 :func:`compares_with_paper` says whether a scenario (or a trace) can be compared
 with these curves at all: it must track the paper's reference from the paper's
-initial state.
+initial posture and reference pose.
 
 Differences are *simulation minus paper*.
 
@@ -404,14 +404,16 @@ def _path_diff(trace: Trace, curves: PaperCurves) -> PanelDiff:
 
 
 def compare(trace: Trace, curves: PaperCurves | None = None, *,
-            controller: str = "dsc") -> Comparison:
+            controller: str = "dsc", time_offset: float | None = None) -> Comparison:
     """Differences between ``trace`` and the digitized paper curves, panel by panel.
 
     For each digitized column the simulation has (S11, S12, S̄13 of Fig. 2 (DSC),
     u1, u2 and â1..â4 of Fig. 3) the trace is linearly interpolated at the digitized
-    times that have a value and lie inside the run.  For the Fig. 2(a) path the
-    distance from each digitized point to the nearest point of the simulated path
-    (x1[0], x1[1], as a polyline) is used.
+    times t_k shifted by the time offset, t_k + ``time_offset``, for the t_k that
+    have a value and whose shifted time lies inside the run.  For the Fig. 2(a)
+    path the distance from each digitized point to the nearest point of the
+    simulated path (x1[0], x1[1], as a polyline) is used (a path has no time
+    axis: it is not shifted).
 
     Parameters
     ----------
@@ -422,11 +424,21 @@ def compare(trace: Trace, curves: PaperCurves | None = None, *,
     controller
         ``"dsc"`` (every panel) or ``"backstepping"``: only the dash-dot
         backstepping curves of Fig. 2(b)–(d) that were digitized (S11).
+    time_offset
+        Time of the simulation minus the time of the figures at the same point
+        (s); default ``trace.meta["figure_time_offset"]`` (the scenario's
+        ``figure_time_offset``, copied by ``simulate``), 0 when absent.  Each
+        :attr:`PanelDiff.at` stays in figure time.
 
     Returns
     -------
     Comparison
         One :class:`PanelDiff` per panel, the path last.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``controller`` or a time offset that is not a finite number.
 
     Examples
     --------
@@ -439,10 +451,22 @@ def compare(trace: Trace, curves: PaperCurves | None = None, *,
     >>> d = compare(tr).row('S11_dsc')
     >>> d.n, round(d.rms_diff, 12), round(d.mean_diff, 12)
     (120, 0.01, 0.01)
+
+    With the simulation half a second ahead of the figure, the last digitized point
+    (t = 60 s, compared at 60.5 s) falls after the run:
+
+    >>> compare(tr, time_offset=0.5).row('S11_dsc').n
+    119
     """
     curves = paper_curves() if curves is None else curves
     if controller not in ("dsc", "backstepping"):
         raise ValueError(f"controller: expected 'dsc' or 'backstepping', got {controller!r}")
+    if time_offset is None:
+        time_offset = (getattr(trace, "meta", None) or {}).get("figure_time_offset", 0.0)
+    if isinstance(time_offset, bool) or not isinstance(time_offset, (int, float)) \
+            or not math.isfinite(time_offset):
+        raise ValueError(f"time_offset: expected a finite number of seconds, got {time_offset!r}")
+    offset = float(time_offset)
     pairs = _PAIRS
     if controller == "backstepping":
         pairs = {k.replace("_dsc", "_bs"): v for k, v in _PAIRS.items() if k.endswith("_dsc")}
@@ -450,9 +474,10 @@ def compare(trace: Trace, curves: PaperCurves | None = None, *,
     rows = []
     for panel, (fig, signal, i) in pairs.items():
         paper = getattr(curves, fig)[panel]
-        keep = ~np.isnan(paper) & (curves.t >= trace.t[0]) & (curves.t <= trace.t[-1])
+        shifted = curves.t + offset
+        keep = ~np.isnan(paper) & (shifted >= trace.t[0]) & (shifted <= trace.t[-1])
         t = curves.t[keep]
-        sim = np.interp(t, trace.t, getattr(trace, signal)[i])
+        sim = np.interp(shifted[keep], trace.t, getattr(trace, signal)[i])
         rows.append(_panel_diff(panel, t, sim, paper[keep]))
     if controller == "dsc":
         rows.append(_path_diff(trace, curves))
@@ -461,7 +486,7 @@ def compare(trace: Trace, curves: PaperCurves | None = None, *,
 
 # --- which runs the digitized curves belong to --------------------------------------------
 
-#: Tolerances of :func:`compares_with_paper`: initial values and reference velocities equal
+#: Tolerances of :func:`compares_with_paper`: initial poses and reference velocities equal
 #: to the paper's up to rounding (a hand-written 1.5708 for π/2 is *not* the paper's state,
 #: but the float noise of a compiled reference is).
 _MATCH_RTOL, _MATCH_ATOL = 1e-9, 1e-9
@@ -474,8 +499,8 @@ def _paper_scenario() -> Scenario:
 
 
 def _initial_vector(ini) -> np.ndarray:
-    return np.concatenate([ini.robot, ini.reference, ini.wheel_velocity, ini.current,
-                           ini.ahat]).astype(float)
+    """What must equal the paper's at t = 0: robot posture and reference pose."""
+    return np.concatenate([ini.robot, ini.reference]).astype(float)
 
 
 def _close(a, b) -> bool:
@@ -491,24 +516,26 @@ def _paper_velocities(t: np.ndarray) -> np.ndarray:
 
 
 def compares_with_paper(run: Scenario | Trace) -> bool:
-    """Whether ``run`` tracks the paper's reference from the paper's initial state.
+    """Whether ``run`` tracks the paper's reference from the paper's initial poses.
 
     Only then are the digitized curves of Fig. 2 and Fig. 3 a meaningful
     comparison (the figures draw them, :func:`compare` is worth reading).  The
-    test is on the data, never on the name: the initial state (robot posture,
-    reference pose, wheel velocities, currents, â(0)) and the reference
-    velocities v_r, ω_r over the paper's :data:`PAPER_HORIZON` (or the run's
-    duration when shorter) must equal those of the packaged ``paper``
-    scenario.  Gains, physical parameters, disturbance, integrator, step,
-    controller and adaptation law may differ (so a gain study, a fit to the
-    paper or the backstepping baseline still compares).
+    test is on the data, never on the name: the robot posture and the reference
+    pose at t = 0 and the reference velocities v_r, ω_r over the paper's
+    :data:`PAPER_HORIZON` (or the run's duration when shorter) must equal those
+    of the packaged ``paper`` scenario.  Everything else may differ: the gains,
+    physical parameters, disturbance, integrator, step, controller, adaptation
+    law, and the initial values the paper does not print or that a fit infers
+    (wheel velocities z(0), currents ia(0), â(0), the filter states x2f(0),
+    x3f(0), the figure time offset), so a gain study, the backstepping baseline
+    and a scenario fitted to the figures (``paper-fitted``) still compare.
 
     Parameters
     ----------
     run
         A :class:`~dsclab.design.scenario.Scenario`, or a
-        :class:`~dsclab.verify.sim.trace.Trace` (its first samples of ``x1``,
-        ``ref``, ``x2``, ``x3``, ``ahat`` and its ``ref`` rows v_r, ω_r are used).
+        :class:`~dsclab.verify.sim.trace.Trace` (its first samples of ``x1`` and
+        ``ref`` (x_r, y_r, θ_r) and its ``ref`` rows v_r, ω_r are used).
 
     Returns
     -------
@@ -524,6 +551,10 @@ def compares_with_paper(run: Scenario | Trace) -> bool:
     ...     [{'t_start': 0, 't_end': 60, 'v_offset': 0.5, 'omega_offset': 0.1}]))
     >>> compares_with_paper(circle)   # named "paper", but another reference
     False
+    >>> import dataclasses
+    >>> moved = dataclasses.replace(paper.initial, ahat=(1.0, 1.0, 0.0, 0.0), x3f=(0.0, 0.0))
+    >>> compares_with_paper(paper.replace(initial=moved))   # initial values a fit may infer
+    True
     """
     paper = _paper_scenario()
     # duck-typed (not isinstance), so a module imported under a second name still works
@@ -534,12 +565,11 @@ def compares_with_paper(run: Scenario | Trace) -> bool:
         t = np.linspace(0.0, end, _MATCH_POINTS)
         mine = np.array([run.reference.evaluate(float(x))[:2] for x in t]).T
         return _close(mine, _paper_velocities(t))
-    if not all(hasattr(run, k) for k in ("t", "x1", "ref", "x2", "x3", "ahat")):
+    if not all(hasattr(run, k) for k in ("t", "x1", "ref")):
         raise TypeError(f"expected a Scenario or a Trace, got {type(run).__name__}")
     if run.n == 0:
         return False
-    first = np.concatenate([run.x1[:, 0], run.ref[:3, 0], run.x2[:, 0], run.x3[:, 0],
-                            run.ahat[:, 0]])
+    first = np.concatenate([run.x1[:, 0], run.ref[:3, 0]])
     if not _close(first, _initial_vector(paper.initial)):
         return False
     keep = np.flatnonzero(np.isfinite(run.t) & (run.t <= PAPER_HORIZON + 1e-9))

@@ -42,6 +42,8 @@ def _commands(tiny: str) -> dict[str, list[str]]:
         "tune": ["tune", "--scenario", tiny, "--t0", "0.1", "--vary", "k1", "--starts", "1",
                  "--max-iter", "1", "--seeds", "1", "--validation-seeds", "0",
                  "--progress", "off"],
+        "fit": ["fit", "--scenario", tiny, "--starts", "1", "--screen", "1",
+                "--max-evaluations", "1", "--progress", "off"],
         "check": ["check", "--only", "eq36", "--progress", "off"],   # --out is a FILE
     }
 

@@ -5,7 +5,7 @@ from dsclab.design.scenario import Scenario
 from dsclab.design.schedule import Schedule
 from dsclab.verify.cli import main
 from dsclab.verify.report import figures
-from dsclab.verify.report.paper_data import paper_curves
+from dsclab.verify.studies.paper_data import paper_curves
 
 
 @pytest.fixture

@@ -125,7 +125,7 @@ def test_the_page_shows_conditions_as_mathml(built):
 
 def test_the_page_flags_panels_far_from_the_paper(built):
     from dsclab.verify import simulate
-    from dsclab.verify.report.paper_data import compare
+    from dsclab.verify.studies.paper_data import compare
     _, _, page = built
     cmp = compare(simulate(Scenario.load("paper").with_controller(kind="dsc")))
     notes = re.findall(r"<strong>Flagged, the DSC run:</strong>(.*?)</p>", page, re.S)

@@ -5,7 +5,7 @@ import io
 import numpy as np
 import pytest
 from dsclab.verify.report.figures import DPI, fig2, fig3, save_figures
-from dsclab.verify.report.paper_data import paper_curves
+from dsclab.verify.studies.paper_data import paper_curves
 from dsclab.verify.sim.trace import Trace
 from matplotlib.figure import Figure
 

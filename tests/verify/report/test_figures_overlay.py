@@ -13,7 +13,7 @@ from dsclab.verify.report.figures import (
     fig3,
     save_figures,
 )
-from dsclab.verify.report.paper_data import paper_curves
+from dsclab.verify.studies.paper_data import paper_curves
 from dsclab.verify.sim.trace import Trace
 
 CIRCLE = [{"t_start": 0.0, "t_end": 60.0, "v_offset": 0.5, "omega_offset": 0.1}]

@@ -1,11 +1,11 @@
-"""Tests of dsclab.verify.report.paper_data: the shipped digitized curves and compare()."""
+"""Tests of dsclab.verify.studies.paper_data: the shipped digitized curves and compare()."""
 
 import csv
 import re
 
 import numpy as np
 import pytest
-from dsclab.verify.report.paper_data import (
+from dsclab.verify.studies.paper_data import (
     DATA_DIR,
     UNCERTAINTY,
     Comparison,
@@ -223,6 +223,68 @@ def test_compare_path_uses_segments_not_only_vertices(curves):
 def test_compare_partial_run_uses_only_the_covered_times(curves):
     tr = _synthetic(curves).truncate(21)          # t = 0 .. 10 s
     assert compare(tr).row("S11_dsc").n == 20     # 0.5 .. 10 s (t = 0 is blank)
+
+
+# --- the figure time offset -------------------------------------------------------------
+
+_PANELS = ("S11_dsc", "S12_dsc", "S13_dsc", "u1", "u2", "a1hat", "a2hat", "a3hat", "a4hat")
+
+
+def _delayed(curves: PaperCurves, delay: float, dt: float = 0.01) -> Trace:
+    """A trace on a fine grid that is the paper delayed: sim(t + delay) = paper(t).
+
+    ``delay`` is a multiple of ``dt`` and the digitized knots (0.5 s apart) fall on the
+    grid, so interpolating the trace at t_k + delay gives the paper's value exactly.
+    """
+    n = int(round(60.0 / dt)) + 1
+    tr = Trace.empty(n)
+    tr.t[:] = np.arange(n) * dt
+    for panel, (signal, row) in zip(_PANELS, [("S1", 0), ("S1", 1), ("S1", 2), ("u", 0),
+                                               ("u", 1), ("ahat", 0), ("ahat", 1), ("ahat", 2),
+                                               ("ahat", 3)]):
+        t, y = curves.series(panel)
+        getattr(tr, signal)[row] = np.interp(tr.t - delay, t, y)
+    return tr
+
+
+@pytest.mark.parametrize("delay", [0.25, -0.4])
+def test_a_delayed_trace_matches_the_paper_only_with_its_offset(curves, delay):
+    tr = _delayed(curves, delay)
+    shifted, plain = compare(tr, time_offset=delay), compare(tr, time_offset=0.0)
+    for panel in _PANELS:
+        # tolerance: the interpolation at grid points is exact up to float rounding of t
+        assert shifted.row(panel).rms_diff == pytest.approx(0.0, abs=1e-9 * max(
+            1.0, shifted.row(panel).paper_rms)), panel
+    # the voltage spike and the steep S11 decay do not line up without the offset
+    for panel in ("S11_dsc", "u1", "a1hat"):
+        assert plain.row(panel).rms_diff > 100 * max(shifted.row(panel).rms_diff, 1e-12), panel
+    # a point whose shifted time leaves the run is left out
+    n_plain = plain.row("S11_dsc").n
+    assert shifted.row("S11_dsc").n == n_plain - (1 if delay > 0 else 0)
+    assert shifted.row("S11_dsc").at_axis == "t"
+
+
+def test_the_offset_defaults_to_the_traces_meta_and_survives_save_load(curves, tmp_path):
+    tr = _delayed(curves, 0.25)
+    assert compare(tr).row("u1").rms_diff > 0.1                # no meta: offset 0
+    tr.meta["figure_time_offset"] = 0.25
+    assert compare(tr).row("u1").rms_diff < 1e-9
+    back = Trace.load(tr.save(tmp_path / "trace.npz"))
+    assert back.meta["figure_time_offset"] == 0.25
+    assert compare(back).to_dict() == compare(tr).to_dict()
+    assert compare(back, time_offset=0.0).row("u1").rms_diff > 0.1   # the argument wins
+
+
+def test_the_path_is_not_shifted(curves):
+    tr = _on_path(curves)
+    a, b = compare(tr, time_offset=0.0).row("path"), compare(tr, time_offset=0.7).row("path")
+    assert a == b
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), "0.1", True])
+def test_a_bad_time_offset_is_a_value_error(curves, bad):
+    with pytest.raises(ValueError, match="time_offset"):
+        compare(_synthetic(curves), time_offset=bad)
 
 
 def test_compare_without_path_reports_nan():

@@ -1,18 +1,21 @@
 """comparison.txt's flags: rms difference / reading uncertainty, > FLAG_RATIO flagged, the summary."""
 
+import dataclasses
 import json
 import math
 
+import numpy as np
 import pytest
 from dsclab.design.scenario import Scenario
 from dsclab.design.schedule import Schedule
-from dsclab.verify.report.paper_data import (
+from dsclab.verify.studies.paper_data import (
     FLAG_RATIO,
     UNCERTAINTY,
     Comparison,
     PanelDiff,
     compares_with_paper,
 )
+from dsclab.verify.sim.trace import Trace
 
 
 def _row(panel: str = "u1", ratio: float = 1.0, *, mean_sign: float = 0.0,
@@ -107,6 +110,12 @@ CIRCLE = Schedule.from_list([{"t_start": 0, "t_end": 60, "v_offset": 0.5, "omega
     lambda s: s.with_simulation(duration=20.0),
     lambda s: s.replace(name="fitted", gains=s.gains.__class__(**{**s.gains.to_dict(),
                                                                  "k1": 4.2})),
+    # the initial values a fit infers (issue 15) do not decide either
+    lambda s: s.replace(initial=dataclasses.replace(s.initial, ahat=(1.0, 0.0, 0.0, 0.0))),
+    lambda s: s.replace(initial=dataclasses.replace(s.initial, current=(0.5, -0.5))),
+    lambda s: s.replace(initial=dataclasses.replace(s.initial, wheel_velocity=(1.0, 2.0))),
+    lambda s: s.replace(initial=dataclasses.replace(s.initial, x2f=(0.0, 0.0), x3f=(1.0, 1.0))),
+    lambda s: s.replace(figure_time_offset=0.2),
 ])
 def test_paper_variants_compare(change):
     assert compares_with_paper(change(Scenario.paper()))
@@ -115,13 +124,39 @@ def test_paper_variants_compare(change):
 @pytest.mark.parametrize("change", [
     lambda s: s.replace(reference=CIRCLE),
     lambda s: s.replace(name="paper", reference=CIRCLE),          # the name does not decide
-    lambda s: s.replace(initial=s.initial.__class__(**{**s.initial.__dict__,
-                                                       "robot": (1.5, 1.5, 1.5708)})),
-    lambda s: s.replace(initial=s.initial.__class__(**{**s.initial.__dict__,
-                                                       "ahat": (1.0, 0.0, 0.0, 0.0)})),
+    lambda s: s.replace(initial=dataclasses.replace(s.initial, robot=(1.5, 1.5, 1.5708))),
+    lambda s: s.replace(initial=dataclasses.replace(s.initial, robot=(1.6, 1.5, math.pi / 2))),
+    lambda s: s.replace(initial=dataclasses.replace(s.initial, reference=(2.0, 2.1, 0.0))),
 ])
 def test_other_scenarios_do_not_compare(change):
     assert not compares_with_paper(change(Scenario.paper()))
+
+
+def _trace_from_paper_start(n: int = 1201) -> Trace:
+    """A trace that starts at the paper's poses and runs the paper's reference velocities."""
+    paper = Scenario.paper()
+    tr = Trace.empty(n)
+    tr.t[:] = np.linspace(0.0, 60.0, n)
+    tr.x1[:, 0] = paper.initial.robot
+    tr.ref[:3, 0] = paper.initial.reference
+    tr.ref[3:5] = np.array([paper.reference.evaluate(float(t))[:2] for t in tr.t]).T
+    tr.x2[:, 0], tr.x3[:, 0], tr.ahat[:, 0] = (0.0, 0.0), (0.0, 0.0), 0.0
+    return tr
+
+
+def test_a_trace_with_other_start_values_of_the_fitted_states_compares():
+    tr = _trace_from_paper_start()
+    assert compares_with_paper(tr)
+    tr.x2[:, 0], tr.x3[:, 0], tr.ahat[:, 0] = (3.0, -1.0), (2.0, 2.0), (1.0, 2.0, 3.0, 4.0)
+    tr.x2f[:, 0] = tr.x3f[:, 0] = 7.0
+    assert compares_with_paper(tr)
+
+
+@pytest.mark.parametrize("where, row", [("x1", 0), ("x1", 2), ("ref", 1), ("ref", 2)])
+def test_a_trace_from_another_pose_does_not_compare(where, row):
+    tr = _trace_from_paper_start()
+    getattr(tr, where)[row, 0] += 1e-3
+    assert not compares_with_paper(tr)
 
 
 def test_compares_with_paper_refuses_other_types():
