@@ -268,3 +268,66 @@ def test_operation_count_counts_arithmetic_only():
 def test_bad_render_options_name_the_argument(kwargs, needle):
     with pytest.raises(ValueError, match=needle):
         render(Scenario.paper(), **kwargs)
+
+
+def _fitted_like(**filters):
+    """paper-noise-free, 2 s, sampled-data RK4 controller (the harness's loop), with every
+    initial field set (as paper-fitted sets them)."""
+    import dataclasses
+    s = Scenario.load("paper-noise-free").with_simulation(duration=2.0, discretization="rk4")
+    ini = dataclasses.replace(s.initial, wheel_velocity=(0.3, -0.2), current=(0.5, -0.4),
+                              ahat=(1.0, 2.0, 1e-3, 1e-5), **filters)
+    return s.replace(initial=ini)
+
+
+@pytest.mark.parametrize("filters", [{"x3f": (0.0, 0.0)}, {"x2f": (-3.5, 6.7)},
+                                     {"x2f": (-3.5, 6.7), "x3f": (-8.0, 14.0)}],
+                         ids=["x3f", "x2f", "both"])
+@pytest.mark.parametrize("gains", ["baked", "runtime"])
+def test_harness_starts_from_the_scenario_filter_states(tmp_path, filters, gains):
+    """With initial.x2f / initial.x3f set, the C closed loop starts from the xc(0) that
+    `simulate --noise off --discretization rk4` starts from and agrees with it ≤ 1e-9
+    (the tolerance of the paper scenario's agreement test); without the override it would not."""
+    from dsclab.verify import simulate
+    from dsclab.verify.sim.cbuild import build, run_harness
+    s = _fitted_like(**filters)
+    g = render(s, harness=True, gains=gains)
+    src = g.files["closed_loop.c"]
+    assert "XF0[4]" in src and "xc[i] = XF0[i]" in src
+    assert "initial." + ", initial.".join(filters) in src       # the header says which fields
+    assert "This scenario sets `initial." in g.files["README.md"]
+    write(g, tmp_path)
+    c = run_harness(build(tmp_path))
+    tr = simulate(s)
+    np.testing.assert_array_equal(c.t, tr.t)
+    for name, a in c.signals().items():
+        b = getattr(tr, name)
+        assert np.max(np.abs(a - b)) <= 1e-9, (name, np.max(np.abs(a - b)))
+    # the override matters: the default filter states give another first voltage
+    plain = simulate(s.replace(initial=_fitted_like().initial))
+    assert np.max(np.abs(plain.u[:, 0] - c.u[:, 0])) > 1e-3
+
+
+def test_harness_without_filter_fields_keeps_the_init_function_state():
+    g = render(_fitted_like(), harness=True)
+    src = g.files["closed_loop.c"]
+    assert "XF0" not in src and "This scenario sets" not in g.files["README.md"]
+    # z(0), ia(0) and ahat(0) come from the scenario
+    assert "0.3, -0.2, 0.5, -0.4" in src and "{1.0, 2.0, 0.001, 1e-05}" in src
+
+
+def test_harness_of_the_shipped_fitted_scenario_agrees_with_simulate(tmp_path):
+    """`dsclab codegen --scenario paper-fitted --harness` and `dsclab simulate --scenario
+    paper-fitted --noise off --integrator rk4 --discretization rk4`: ≤ 1e-9 over the run,
+    whatever initial fields (x2f, x3f, z, ia, â) the fit wrote."""
+    from dsclab.verify import simulate
+    from dsclab.verify.sim.cbuild import build, run_harness
+    s = Scenario.load("paper-fitted").with_noise(False).with_simulation(integrator="rk4",
+                                                                        discretization="rk4")
+    write(render(s, harness=True), tmp_path)
+    c = run_harness(build(tmp_path))
+    tr = simulate(s)
+    np.testing.assert_array_equal(c.t, tr.t)
+    for name, a in c.signals().items():
+        b = getattr(tr, name)
+        assert np.max(np.abs(a - b)) <= 1e-9, (name, np.max(np.abs(a - b)))

@@ -68,12 +68,18 @@ def _number_fields(doc) -> list[tuple]:
                  ("ahat", 4)):
         paths += [("initial", k, j) for j in range(n)]
     paths += [("controller", k, j) for k in ("nu", "ahat_max") for j in range(4)]
+    paths += [("initial", k, j) for k in ("x2f", "x3f") for j in range(2)]
+    paths += [("figure_time_offset",)]
     return paths
 
 
 _VECTORS = {("initial", "robot"): 3, ("initial", "reference"): 3,
             ("initial", "wheel_velocity"): 2, ("initial", "current"): 2,
-            ("initial", "ahat"): 4, ("controller", "nu"): 4, ("controller", "ahat_max"): 4}
+            ("initial", "ahat"): 4, ("controller", "nu"): 4, ("controller", "ahat_max"): 4,
+            ("initial", "x2f"): 2, ("initial", "x3f"): 2}
+#: Optional vectors the base document leaves out (the filters then start on their inputs):
+#: a mutation of one element first writes this valid vector.
+_OPTIONAL_VECTORS = {("initial", "x2f"): [0.0, 0.0], ("initial", "x3f"): [0.0, 0.0]}
 _CHOICES = {("disturbance", "kind"): "gaussian", ("simulation", "integrator"): "auto",
             ("simulation", "discretization"): "continuous", ("controller", "kind"): "dsc",
             ("controller", "adaptation"): "sigma"}
@@ -118,6 +124,9 @@ def _get(doc, path):
 
 
 def _set(doc, path, value):
+    vector = _OPTIONAL_VECTORS.get(tuple(path[:2])) if len(path) == 3 else None
+    if vector is not None and path[1] not in doc[path[0]]:
+        doc[path[0]][path[1]] = list(vector)
     d, k = _get(doc, path)
     d[k] = value
 
@@ -239,8 +248,39 @@ def scenario_cases() -> list[Case]:
     add("unknown-key-segment", doc)
     cases += _segment_cases(base)
     cases += _combination_cases(base)
+    cases += _optional_field_cases(base)
     for cid, body in _raw_cases(_dumps(base)).items():
         add(cid, body)
+    return cases
+
+
+def _optional_field_cases(base) -> list[Case]:
+    """The optional fields a fitted scenario sets, each refused value: exit 2, one line."""
+    bad = {"short": [0.0], "long": [0.0] * 3, "string": "0,0", "nan": [_NAN, 0.0],
+           "bool": [True, False], "table": {"x": 0.0}}
+    cases = []
+    for name in ("x2f", "x3f"):
+        for label, value in bad.items():
+            doc = copy.deepcopy(base)
+            doc["initial"][name] = value
+            cases.append(Case(f"refuse-initial.{name}-{label}", _SIMULATE, _dumps(doc),
+                              expect=(2,)))
+        doc = copy.deepcopy(base)
+        doc["initial"][name] = [0.0, 0.0]
+        doc["controller"]["kind"] = "backstepping"      # it has no filters to start
+        cases.append(Case(f"refuse-initial.{name}-backstepping", _SIMULATE, _dumps(doc),
+                          expect=(2,)))
+    for label, value in {"nan": _NAN, "inf": _INF, "1.5": 1.5, "-1.01": -1.01, "string": "0.1",
+                         "bool": True, "1e300": 1e300}.items():
+        doc = copy.deepcopy(base)
+        doc["figure_time_offset"] = value
+        cases.append(Case(f"refuse-figure_time_offset-{label}", _SIMULATE, _dumps(doc),
+                          expect=(2,)))
+    doc = copy.deepcopy(base)
+    doc["figure_time_offset"] = -0.02
+    doc["initial"].update(x2f=[-3.5, 6.6], x3f=[0.0, 0.0])
+    cases.append(Case("optional-fields-valid", _SIMULATE, _dumps(doc), expect=(0,),
+                      note="x2f, x3f and figure_time_offset set: must run"))
     return cases
 
 

@@ -28,7 +28,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "controller, reference robot) of a scenario. Writes DIR/trace.npz, "
                     "DIR/summary.json, DIR/fig2.png and DIR/fig3.png (with the paper's "
                     "digitized curves overlaid when the scenario tracks the paper's reference "
-                    "from the paper's initial state, whatever its gains, noise or integrator).")
+                    "from the paper's initial posture and reference pose, whatever its gains, "
+                    "noise, integrator or other initial values; drawn at t + the scenario's "
+                    "figure_time_offset).")
     add_run_options(sim)
     sim.add_argument("--noise", choices=("on", "off"), default=None,
                      help="disturbance torque on or off (default: as in the scenario)")

@@ -10,8 +10,11 @@ The digitized curves are drawn only for a run that can be compared with them:
 by default (``paper="auto"``) when
 :func:`~dsclab.verify.studies.paper_data.compares_with_paper` holds for the
 scenario (or, without one, the trace), i.e. the run tracks the paper's reference
-from the paper's initial state; a custom scenario gets its own curves only, and
-the title says so.  The trajectory panel has equal x and y scales, so a circle
+from the paper's initial posture and reference pose; a custom scenario gets its own
+curves only, and the title says so.  The digitized curves are drawn at the
+simulation's time t + ``trace.meta["figure_time_offset"]`` (0 when absent) of each
+figure time t, as :func:`~dsclab.verify.studies.paper_data.compare` measures them;
+with an offset, the title names it.  The trajectory panel has equal x and y scales, so a circle
 is round.  Thinner curves are drawn above thicker ones (DSC thickest, then
 backstepping, then ``other``), and a curve that coincides with the DSC curve
 within :data:`COINCIDE_RTOL` of the panel's range says so in its legend label
@@ -90,7 +93,7 @@ def resolve_paper(paper, trace: Trace, scenario: Scenario | None = None) -> Pape
     >>> tr = Trace.empty(3); tr.t[:] = [0, 1, 2]
     >>> for k in ('x1', 'ref', 'x2', 'x3', 'ahat'):
     ...     getattr(tr, k)[:] = 0.0
-    >>> resolve_paper("auto", tr) is None   # not the paper's initial state
+    >>> resolve_paper("auto", tr) is None   # not the paper's initial posture
     True
     >>> resolve_paper("auto", tr, Scenario.paper()) is paper_curves()
     True
@@ -165,7 +168,11 @@ def _new_figure(trace: Trace, name: str, curves: PaperCurves | None) -> tuple[Fi
     title = (f"{name}: scenario {mpl_literal(str(meta.get('scenario', '(unnamed)')))}"
              + (f" ({run})" if run else ""))
     if curves is None:
-        title += "\nno paper curves: not the paper's reference and initial state"
+        title += ("\nno paper curves: not the paper's reference, initial posture and "
+                  "reference pose")
+    elif _offset(trace):
+        title += (f"\npaper curves drawn at t + {_offset(trace):g} s "
+                  "(the scenario's figure_time_offset)")
     fig.suptitle(title)
     return fig, axes
 
@@ -189,13 +196,19 @@ def _sim(ax: Axes, t: np.ndarray, y: np.ndarray, *, label: str, color: str = "C0
     ax.plot(t, y, color=color, ls=ls, label=label, **style)
 
 
+def _offset(trace: Trace) -> float:
+    """The run's figure time offset (s): figure time t is drawn at t + offset."""
+    return float(trace.meta.get("figure_time_offset", 0.0) or 0.0)
+
+
 def _paper(ax: Axes, curves: PaperCurves | None, column: str, *, label: str,
-           color: str = "C3", marker: str = "o") -> None:
+           offset: float = 0.0, color: str = "C3", marker: str = "o") -> None:
+    """The digitized ``column``, figure time t drawn at t + ``offset`` (as compared)."""
     if curves is None:
         return
     t, y = curves.series(column)
     if t.size:
-        ax.plot(t, y, marker=marker, color=color, label=label, **_MARK)
+        ax.plot(t + offset, y, marker=marker, color=color, label=label, **_MARK)
 
 
 #: A drawn curve whose label waits for the panel's final y range: (line, label, t, y of the
@@ -259,7 +272,8 @@ def fig2(trace: Trace, *, paper="auto", scenario: Scenario | None = None,
         The simulated run (``x1``, ``ref`` and ``S1`` are drawn).
     paper : "auto", PaperCurves or None
         Digitized curves to overlay (see :func:`resolve_paper`): by default the
-        paper's, only when the run tracks the paper's reference from its initial state.
+        paper's, only when the run tracks the paper's reference from its initial posture
+        and reference pose; drawn at t + ``trace.meta["figure_time_offset"]``.
     scenario
         The scenario of ``trace``, for ``paper="auto"`` (default: decided from the trace).
     path
@@ -314,9 +328,10 @@ def fig2(trace: Trace, *, paper="auto", scenario: Scenario | None = None,
                               **_SECOND)
             pending.append((line, "backstepping (simulated)", trace.t, trace.S1[i],
                             backstepping.t, backstepping.S1[i], "DSC"))
-        _paper(ax, curves, f"{name}_dsc", label="paper, digitized (DSC)")
+        _paper(ax, curves, f"{name}_dsc", label="paper, digitized (DSC)",
+               offset=_offset(trace))
         _paper(ax, curves, f"{name}_bs", label="paper, digitized (backstepping)",
-               color="C2", marker="s")
+               offset=_offset(trace), color="C2", marker="s")
         pending += _other(ax, trace, other, label, "S1", (i,))
         _time_limits(ax, trace, curves)
         _settle(ax, pending)
@@ -335,9 +350,10 @@ def _two_curves(ax: Axes, trace: Trace, other: Trace | None, curves: PaperCurves
     _sim(ax, trace.t, y[rows[0]], label=f"{names[0]} (simulated)")
     _sim(ax, trace.t, y[rows[1]], label=f"{names[1]} (simulated)", color="C1", ls=_DASHDOT,
          style=_SECOND)
-    _paper(ax, curves, columns[0], label=f"paper, digitized ({names[0]})")
-    _paper(ax, curves, columns[1], label=f"paper, digitized ({names[1]})", color="C4",
-           marker="s")
+    _paper(ax, curves, columns[0], label=f"paper, digitized ({names[0]})",
+           offset=_offset(trace))
+    _paper(ax, curves, columns[1], label=f"paper, digitized ({names[1]})",
+           offset=_offset(trace), color="C4", marker="s")
     pending = _other(ax, trace, other, label, signal, rows, names, what="the simulated {name}")
     _time_limits(ax, trace, curves)
     _settle(ax, pending, span=span)
@@ -387,7 +403,8 @@ def fig3(trace: Trace, *, paper="auto", scenario: Scenario | None = None,
     for ax, i, loc in ((c, 2, "upper left"), (d, 3, "center right")):
         name = f"â{i + 1}"
         _sim(ax, trace.t, trace.ahat[i], label=f"{name} (simulated)")
-        _paper(ax, curves, f"a{i + 1}hat", label=f"paper, digitized ({name})")
+        _paper(ax, curves, f"a{i + 1}hat", label=f"paper, digitized ({name})",
+               offset=_offset(trace))
         pending = _other(ax, trace, other, label, "ahat", (i,), what=f"the simulated {name}")
         _time_limits(ax, trace, curves)
         _settle(ax, pending)

@@ -61,10 +61,12 @@ MAX_RUNS = 100_000
 #: Default estimated wall time of one piece of work (s): one hour.
 MAX_SECONDS = 3600.0
 #: Measured order of the cost of one integration step (s): ``simulate`` with compiled RK4
-#: (~6 µs), with cvodes (~1 ms per output step with the held disturbance on, which
-#: restarts it at every hold: ~0.8 ms measured on 2 cores), and one step of the batched
-#: runner of sweeps and studies.
-SECONDS_PER_STEP = {"rk4": 6e-6, "adaptive": 6e-6, "cvodes": 1e-3, "batch": 1e-6}
+#: (~6 µs), with compiled Euler (half of RK4: 1.8–2.3 µs against 3.6–3.9 µs for RK4,
+#: the 60 s paper run at 1 ms on 2 cores, disturbance on or off), with cvodes (~1 ms per
+#: output step with the held disturbance on, which restarts it at every hold: ~0.8 ms
+#: measured on 2 cores), and one step of the batched runner of sweeps and studies.
+SECONDS_PER_STEP = {"rk4": 6e-6, "euler": 3e-6, "adaptive": 6e-6, "cvodes": 1e-3,
+                    "batch": 1e-6}
 #: Rows of numbers a trace holds per sample: 18 closed-loop states, 17 outputs, the time
 #: and the two disturbance torques (:func:`dsclab.verify.sim.simulation.simulate`).
 TRACE_ROWS = N_X + N_Y + 3

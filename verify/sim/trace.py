@@ -126,7 +126,8 @@ class Trace:
         occurs; ``max_abs_u_late``, ``t_max_abs_u_late``, the same over
         t ≥ t_settle; ``max_abs_ia``, ``t_max_abs_ia``, ``max_abs_ia_late``,
         ``t_max_abs_ia_late`` for the armature currents (A); ``final_ahat``; and
-        the run's metadata.  A peak's time is its first sample; with no sample
+        the run's metadata (``figure_time_offset`` among it, s: the paper's
+        figures are compared with this run at t + offset).  A peak's time is its first sample; with no sample
         after ``t_settle`` the late values are None.  These are the metrics
         ``max_u``, ``max_u_late``, ``max_ia``, ``max_ia_late`` of
         :mod:`dsclab.verify.sim.metrics` up to which end samples count.
@@ -160,7 +161,8 @@ class Trace:
         out["final_ahat"] = [float(v) for v in self.ahat[:, -1]]
         for key in ("scenario", "integrator", "dt", "noise", "seed", "native", "compile_seconds",
                     "run_seconds", "duration", "discretization", "controller_lib", "controller",
-                    "adaptation", "integrator_requested", "step_statistics"):
+                    "adaptation", "integrator_requested", "step_statistics",
+                    "figure_time_offset"):
             if key in self.meta:
                 out[key] = self.meta[key]
         return out

@@ -59,7 +59,8 @@ import casadi as ca
 import numpy as np
 
 from ...design.errors import ScenarioError
-from ...design.functions import controller_function, initial_state_function
+from ...design.functions import controller_function
+from ...design.initial import initial_controller_state
 from ...design.params import Gains
 from ...design.scenario import Scenario
 from ..sim.batch import BatchRunner
@@ -115,11 +116,20 @@ def tau_floor(dt: float) -> float:
 
 
 @lru_cache(maxsize=8)
-def _spike_function(controller, x1, x2, x3, ref0, ahat0) -> ca.Function:
-    """``u0(gains) -> (u(0) [2], ∂u(0)/∂gains [2×17])``: the first sample's voltage, exact."""
+def _spike_function(scenario: Scenario) -> ca.Function:
+    """``u0(gains) -> (u(0) [2], ∂u(0)/∂gains [2×17])``: the first sample's voltage, exact.
+
+    xc(0) is :func:`~dsclab.design.initial.initial_controller_state`: a filter state
+    the scenario gives (``initial.x2f``, ``initial.x3f``) holds, one left out moves
+    with the gains.  Keyed on the whole scenario (its controller, initial table and
+    reference at t = 0 are what u(0) depends on besides the gains).
+    """
+    ini = scenario.initial
+    ref0 = [*ini.reference, *scenario.reference.evaluate(0.0)]
     g = ca.MX.sym("g", len(Gains.names()))
-    xc0 = initial_state_function()(list(x1), list(x2), list(x3), list(ref0), list(ahat0), g)
-    u = controller_function(controller)(list(x1), list(x2), list(x3), list(ref0), xc0, g)[0]
+    xc0 = initial_controller_state(scenario, g)
+    x1, x2, x3 = (list(v) for v in (ini.robot, ini.wheel_velocity, ini.current))
+    u = controller_function(scenario.controller)(x1, x2, x3, ref0, xc0, g)[0]
     return ca.Function("u0", [g], [u, ca.jacobian(u, g)])
 
 
@@ -153,11 +163,8 @@ class Objective:
         self.workers = workers
         self.base = np.asarray(scenario.gains.vector(), dtype=float)
         self.x0 = np.log(self.base[self.idx])
-        ini = scenario.initial
-        ref0 = tuple([*ini.reference, *scenario.reference.evaluate(0.0)])
         self._spike = (None if scenario.controller.kind != "dsc" else
-                       _spike_function(scenario.controller, ini.robot, ini.wheel_velocity,
-                                       ini.current, ref0, ini.ahat))
+                       _spike_function(scenario))
         self.runs = 0
         self.gradients = 0
 

@@ -199,3 +199,42 @@ def test_time_axis_is_the_runs_own_without_the_paper():
     assert tuple(fig2(_trace_of(s), scenario=s).axes[1].get_xlim()) == (0.0, 30.0)
     p = Scenario.paper().with_simulation(duration=30.0)    # the paper's curves span 60 s
     assert tuple(fig3(_trace_of(p), scenario=p).axes[0].get_xlim()) == (0.0, 60.0)
+
+
+@pytest.mark.parametrize("offset", [0.5, -0.25])
+def test_digitized_curves_are_drawn_where_compare_measures_them(offset):
+    """A run that is the paper's curves delayed by the figure time offset: compare finds
+    (almost) no difference, and every drawn marker lies on the simulated line."""
+    from dsclab.verify.studies.paper_data import compare
+    s = Scenario.paper()
+    tr = _trace_of(s, n=12001)
+    c = paper_curves()
+    columns = {("S1", 0): "S11_dsc", ("u", 0): "u1", ("ahat", 0): "a1hat"}
+    for (signal, i), col in columns.items():
+        t, y = c.series(col)
+        getattr(tr, signal)[i] = np.interp(tr.t - offset, t, y)
+    tr.meta["figure_time_offset"] = offset
+    for col in columns.values():
+        d = compare(tr).row(col)
+        assert d.rms_diff <= 0.02 * d.paper_rms, (col, d.rms_diff)
+    panels = {"S11_dsc": (fig2, 1, "paper, digitized (DSC)", "S1"),
+              "u1": (fig3, 0, "paper, digitized (u1)", "u"),
+              "a1hat": (fig3, 1, "paper, digitized (â1)", "ahat")}
+    for col, (fig, k, label, signal) in panels.items():
+        f = fig(tr, scenario=s)
+        (line,) = [ln for ln in f.axes[k].get_lines() if ln.get_label() == label]
+        x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+        t, _ = c.series(col)
+        np.testing.assert_allclose(x, t + offset, rtol=0, atol=1e-12)
+        inside = (x >= tr.t[0]) & (x <= tr.t[-1])
+        on_line = np.interp(x[inside], tr.t, getattr(tr, signal)[0])
+        scale = np.ptp(y[inside])
+        assert np.max(np.abs(on_line - y[inside])) <= 0.02 * scale, col
+        assert f"t + {offset:g} s" in f.get_suptitle()
+    # drawn at figure time (offset ignored), the markers leave the line: the check can fail
+    tr.meta["figure_time_offset"] = 0.0
+    f = fig2(tr, scenario=s)
+    (line,) = [ln for ln in f.axes[1].get_lines() if ln.get_label() == "paper, digitized (DSC)"]
+    x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+    assert np.max(np.abs(np.interp(x, tr.t, tr.S1[0]) - y)) > 0.02 * np.ptp(y)
+    assert "figure_time_offset" not in f.get_suptitle()

@@ -167,3 +167,18 @@ def test_noise_table_counts_against_the_budget(no_allocation):
 def test_counts_beyond_the_float_range_are_one_line():
     with pytest.raises(BudgetError, match="more than 1e308 .401 digits"):
         check_runs(10**400, field="--n")
+
+
+def test_euler_runs_are_costed_as_euler():
+    """A compiled Euler step costs about half an RK4 step: a budget between the two
+    estimates passes the Euler run and refuses the RK4 run of the same length."""
+    s = Scenario.load("paper").with_simulation(duration=1000.0)      # 1e6 steps of 1 ms
+    euler, rk4 = (s.with_simulation(integrator=name) for name in ("euler", "rk4"))
+    assert budget.SECONDS_PER_STEP["euler"] < budget.SECONDS_PER_STEP["rk4"]
+    between = 1e6 * (budget.SECONDS_PER_STEP["euler"] + budget.SECONDS_PER_STEP["rk4"]) / 2
+    with limits(max_seconds=between):
+        assert check_trace(euler) == 1_000_000
+        with pytest.raises(BudgetError, match=r"with rk4"):
+            check_trace(rk4)
+    with limits(max_seconds=between / 2), pytest.raises(BudgetError, match=r"3e-06 s with euler"):
+        check_trace(euler)

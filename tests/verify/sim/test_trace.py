@@ -34,3 +34,10 @@ def test_truncate_and_sample(rng):
     assert short.n == 10 and short.u.shape == (2, 10)
     mid = tr.sample([(tr.t[3] + tr.t[4]) / 2])["u"][:, 0]
     np.testing.assert_allclose(mid, (tr.u[:, 3] + tr.u[:, 4]) / 2, rtol=1e-14, atol=1e-14)
+
+
+def test_summary_carries_the_figure_time_offset(rng):
+    tr = _trace(rng)
+    assert "figure_time_offset" not in tr.summary()
+    tr.meta["figure_time_offset"] = 0.0125
+    assert tr.summary()["figure_time_offset"] == 0.0125

@@ -326,3 +326,26 @@ def test_a_metric_with_zero_gradient_and_inert_parameters_are_said_so():
     assert [ax.get_title() for ax in grey] == ["energy = 1 V²·s"]
     assert fig.axes[2].get_title() == "ahat4 = 1"                       # no "-" for no unit
     assert all(ax.get_xlabel() == "∂ln J / ∂ln p (dimensionless)" for ax in fig.axes[:3])
+
+
+@pytest.mark.parametrize("given", [{"x3f": (0.0, 0.0)}, {"x2f": (0.5, 0.2)}, {}],
+                         ids=["x3f-given", "x2f-given", "defaults"])
+def test_initial_state_jacobian_matches_central_differences(given):
+    """∂X(0)/∂gains against central differences of the X(0) the simulator builds: a
+    filter state the scenario gives does not move with the gains, one left out does."""
+    import dataclasses
+    from dsclab.verify.studies.sensitivity.local import initial_state_jacobian
+    s = Scenario.paper()
+    s = s.replace(initial=dataclasses.replace(s.initial, **given))
+    D = initial_state_jacobian(s)
+    g0 = np.asarray(s.gains.vector(), dtype=float)
+    fd = np.zeros_like(D)
+    for j, name in enumerate(Gains.names()):
+        h = 1e-6 * abs(g0[j])
+        up, dn = (initial_state(s.replace(gains=s.gains.replace(**{name: g0[j] + sign * h})))
+                  for sign in (1.0, -1.0))
+        fd[:, j] = (up - dn) / (2 * h)
+    np.testing.assert_allclose(D, fd, rtol=1e-6, atol=1e-6)
+    moved = np.abs(D).max(axis=1) > 0
+    assert moved[10:12].any() == ("x2f" not in given)         # rows x2f(0)
+    assert moved[12:14].any() == ("x3f" not in given)         # rows x3f(0)

@@ -166,3 +166,28 @@ def test_table_flags_a_bound_exceeded_in_validation(short):
     bad = dataclasses.replace(v, tuned={**v.tuned, "max_u_own": 1e3, "over_u_max": 2})
     text = dataclasses.replace(res, validation=bad).table()
     assert "EXCEEDED" in text and "2 of 2 above u_max" in text
+
+
+@pytest.mark.parametrize("given", [{"x3f": (0.1, -0.2)}, {"x2f": (0.5, 0.2)}],
+                         ids=["x3f-given", "x2f-given"])
+def test_spike_starts_from_the_scenario_filter_states(short, given):
+    """With initial.x2f or initial.x3f set, u(0) and its gain derivative follow the
+    simulator's own start (the default filter states would give another u(0))."""
+    import dataclasses
+    from dsclab.verify.sim import simulate
+    s = short.replace(initial=dataclasses.replace(short.initial, **given))
+    s = s.with_simulation(duration=0.01).with_noise(False)
+    ob = Objective(s, VARY, seeds=(1,), options=MetricOptions(t0=0.005))
+    x = ob.x0 + np.array([0.1, -0.05, 0.2, 0.1])
+    u_sim = simulate(ob.scenario_at(x, 1)).u[:, 0]
+    c, A = ob.spike(x)
+    np.testing.assert_allclose(c, np.abs(u_sim), rtol=1e-12, atol=1e-12)
+    default = Objective(short, VARY, seeds=(1,), options=MetricOptions(t0=1.0)).spike(x)[0]
+    assert np.max(np.abs(default - c)) > 1.0                  # the fields do change u(0)
+    h = 1e-6
+    for j in range(x.size):
+        e = np.zeros(x.size)
+        e[j] = h
+        fd = (np.abs(simulate(ob.scenario_at(x + e, 1)).u[:, 0])
+              - np.abs(simulate(ob.scenario_at(x - e, 1)).u[:, 0])) / (2 * h)
+        np.testing.assert_allclose(A[:, j], fd, rtol=1e-5, atol=1e-7)

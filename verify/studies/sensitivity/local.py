@@ -514,7 +514,10 @@ def metric_gradients(scenario: Scenario, metrics: Sequence[str], *,
 def initial_state_jacobian(scenario: Scenario) -> np.ndarray:
     """∂X(0)/∂gains (18 × 17): how the gains move the initial state the simulator builds.
 
-    Only the filter states depend on the gains (x2f(0) = x̄2(0), x3f(0) = x̄3(0)).
+    Only the filter states depend on the gains, through
+    :func:`~dsclab.design.initial.initial_controller_state`: a filter state left out
+    of the scenario starts on its input (x2f(0) = x̄2(0), x3f(0) = x̄3(0)) and moves
+    with the gains; one the scenario gives (``initial.x2f``, ``initial.x3f``) does not.
 
     Examples
     --------
@@ -523,15 +526,11 @@ def initial_state_jacobian(scenario: Scenario) -> np.ndarray:
     >>> D.shape, bool(np.all(D[:10] == 0)), bool(np.any(D[10:14] != 0))
     ((18, 17), True, True)
     """
-    from ....design.functions import initial_state_function
-    from ....design.initial import initial_state
+    from ....design.initial import initial_controller_state, initial_state
     g0 = np.asarray(scenario.gains.vector(), dtype=float)
     if scenario.controller.kind == "dsc":
-        ini = scenario.initial
-        ref0 = [*ini.reference, *scenario.reference.evaluate(0.0)]
         g = ca.MX.sym("g", g0.size)
-        xc0 = initial_state_function()(list(ini.robot), list(ini.wheel_velocity),
-                                       list(ini.current), ref0, list(ini.ahat), g)
+        xc0 = initial_controller_state(scenario, g)
         D = np.zeros((N_X, g0.size))
         D[X_LAYOUT["x2f"].start:, :] = np.asarray(
             ca.Function("dxc0", [g], [ca.jacobian(xc0, g)])(g0), dtype=float)
