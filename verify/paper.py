@@ -28,6 +28,11 @@ Output directory layout::
     DIR/tune/tuned.toml, tune.txt, .json, convergence.png, before_after.png
                                         all 17 gains tuned with exact gradients (bounded: 1
                                         start, 20 iterations), re-simulated on unseen seeds
+    DIR/fit/comparison.txt, .json,      the shipped paper-fitted scenario (inferred by dsclab fit,
+      fit_fig2.png, fit_fig3.png,       not re-fitted) beside the stated run: per panel rms /
+      inferred.json, fitted/            reading uncertainty of both, the mean of ratio² and its
+                                        reduction; Fig. 2/3 overlays; the shipped fit.json; only
+                                        when the scenario tracks the paper's reference
     DIR/derivation.ipynb, .html         the derivation walked through, derived and checked
     DIR/summary.txt                     what was run and what came out, with a per-step timing table
     DIR/paper.json                      the same timings, the machine and the date they were measured on
@@ -40,7 +45,9 @@ Examples
  'linearize at the reached point and the σ-equilibrium', 'one-at-a-time gain sweep (85 runs)',
  'local sensitivity of every metric to every gain (AD)',
  'Remark 5 by simulation (one-gain sweeps)', 'Theorem 1 in numbers (dsclab guarantee)',
- 'a tuned design of all 17 gains (dsclab tune, bounded)', 'derivation report (notebook + HTML)']
+ 'a tuned design of all 17 gains (dsclab tune, bounded)',
+ 'the fitted scenario beside the stated one (paper-fitted, inferred by dsclab fit)',
+ 'derivation report (notebook + HTML)']
 """
 
 from __future__ import annotations
@@ -57,14 +64,19 @@ from ..design.outdir import prepare_output_dir
 from ..design.scenario import Scenario
 from .paper_steps import (PaperContext, _step_adaptation, _step_analyze, _step_check,
                           _step_compare, _step_complexity, _step_sensitivity, _step_simulate,
-                          paper_guarantee_step, paper_remark5_step, paper_report_step,
+                          paper_fit_step, paper_guarantee_step, paper_remark5_step,
+                          paper_report_step,
                           paper_sweep_step, paper_tune_step)
 from .run import RunResult, write_json
 
 __all__ = ["PaperContext", "PaperResult", "PAPER_STEPS", "PAPER_DEPENDS", "run_paper",
-           "paper_sweep_step", "paper_remark5_step", "paper_report_step", "machine_description",
+           "paper_sweep_step", "paper_remark5_step", "paper_report_step", "paper_fit_step",
+           "FIT_STEP", "machine_description",
            "timing_table", "schedule", "default_jobs"]
 
+
+#: The name of the step that shows the shipped fit beside the stated run.
+FIT_STEP = "the fitted scenario beside the stated one (paper-fitted, inferred by dsclab fit)"
 
 #: The main job, in order: (name, step).  Each step reads and extends the context.
 PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
@@ -79,6 +91,7 @@ PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("Remark 5 by simulation (one-gain sweeps)", paper_remark5_step),
     ("Theorem 1 in numbers (dsclab guarantee)", paper_guarantee_step),
     ("a tuned design of all 17 gains (dsclab tune, bounded)", paper_tune_step),
+    (FIT_STEP, paper_fit_step),
     ("derivation report (notebook + HTML)", paper_report_step),
 ]
 
@@ -133,6 +146,7 @@ def timing_table(steps: list[tuple[str, float]], total: float, *, jobs: int = 1)
 
     ``total`` is the wall time of the whole job; with ``jobs`` > 1 processes the
     steps overlap, so the table also gives their sum (the percentages are of it).
+    The name column is 54 characters wide, or wider for a longer step name.
 
     Examples
     --------
@@ -148,18 +162,19 @@ def timing_table(steps: list[tuple[str, float]], total: float, *, jobs: int = 1)
       sum of the steps                                        31.2 s
       total (wall time)                                       30.5 s
     """
+    w = max([54, *(len(name) + 2 for name, _ in steps)])
     if jobs == 1:
         lines = ["# time per step"]
         for name, sec in steps:
-            lines.append(f"  {name:<54}{sec:>6.1f} s {100 * sec / total if total else 0:>4.0f} %")
-        lines.append(f"  {'total':<54}{total:>6.1f} s")
+            lines.append(f"  {name:<{w}}{sec:>6.1f} s {100 * sec / total if total else 0:>4.0f} %")
+        lines.append(f"  {'total':<{w}}{total:>6.1f} s")
         return lines
     busy = sum(sec for _, sec in steps)
     lines = [f"# time per step ({jobs} processes: steps overlap)"]
     for name, sec in steps:
-        lines.append(f"  {name:<54}{sec:>6.1f} s {100 * sec / busy if busy else 0:>4.0f} %")
-    lines.append(f"  {'sum of the steps':<54}{busy:>6.1f} s")
-    lines.append(f"  {'total (wall time)':<54}{total:>6.1f} s")
+        lines.append(f"  {name:<{w}}{sec:>6.1f} s {100 * sec / busy if busy else 0:>4.0f} %")
+    lines.append(f"  {'sum of the steps':<{w}}{busy:>6.1f} s")
+    lines.append(f"  {'total (wall time)':<{w}}{total:>6.1f} s")
     return lines
 
 
@@ -169,6 +184,7 @@ PAPER_DEPENDS: dict[str, tuple[str, ...]] = {
     "compare with the digitized paper curves": ("simulate",),
     "linearize at the reached point and the σ-equilibrium": ("simulate",),
     "Theorem 1 in numbers (dsclab guarantee)": ("simulate",),
+    FIT_STEP: ("simulate",),
     "derivation report (notebook + HTML)": tuple(
         name for name, _ in PAPER_STEPS if name != "derivation report (notebook + HTML)"),
 }
@@ -180,7 +196,7 @@ _COST = {"Remark 5 by simulation (one-gain sweeps)": 100.0,
          "linearize at the reached point and the σ-equilibrium": 10.0,
          "local sensitivity of every metric to every gain (AD)": 7.0,
          "a tuned design of all 17 gains (dsclab tune, bounded)": 30.0,
-         "Theorem 1 in numbers (dsclab guarantee)": 8.0}
+         "Theorem 1 in numbers (dsclab guarantee)": 8.0, FIT_STEP: 8.0}
 #: Steps run in the main process (the report starts a kernel of its own: a Ctrl-C must
 #: reach it there).
 _IN_PARENT = ("derivation report (notebook + HTML)",)

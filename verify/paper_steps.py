@@ -21,7 +21,8 @@ from ..design.scenario import BATCH_INTEGRATORS, Scenario
 from .run import RunResult, run_simulation, write_json
 
 __all__ = ["PaperContext", "paper_sweep_step", "paper_remark5_step", "paper_report_step",
-           "paper_guarantee_step", "paper_tune_step", "report_traces"]
+           "paper_guarantee_step", "paper_tune_step", "report_traces", "paper_fit_step",
+           "fit_comparison", "fit_comparison_text", "FIT_LABEL"]
 
 
 @dataclass
@@ -290,3 +291,169 @@ def paper_tune_step(ctx: PaperContext, *, starts: int = 1, max_iter: int = 20,
     ctx.lines.append("Theorem 1's sign conditions (39) for the tuned gains: "
                      + ("all hold" if not broken else "broken: " + ", ".join(broken)
                         + " (the theorem says nothing about these gains)"))
+
+
+# --- the fitted scenario beside the stated one (issue 15) --------------------------------
+
+#: What the fit step calls the inferred scenario's run in its texts.
+FIT_LABEL = "inferred by dsclab fit"
+
+
+def fit_comparison(stated, fitted) -> dict:
+    """Per panel the stated and the fitted run's rms / reading uncertainty, and their means.
+
+    ``stated`` and ``fitted`` are :class:`~dsclab.verify.studies.paper_data.Comparison`
+    objects of the same panels.  The mean over panels of ratio² is taken over the
+    panels with at least one compared point (as ``dsclab fit`` does); ``reduction``
+    is stated / fitted; ``within_3x`` counts the compared panels not flagged.
+
+    Examples
+    --------
+    >>> from dsclab.verify.studies.paper_data import Comparison, PanelDiff
+    >>> def cmp(*rms):
+    ...     return Comparison(rows=[PanelDiff(p, 10, v, v, v, 1.0, 't', 1.0, 0.1)
+    ...                             for p, v in zip(('u1', 'u2'), rms)])
+    >>> d = fit_comparison(cmp(1.0, 0.2), cmp(0.1, 0.2))
+    >>> d['panels']['u1'], d['stated']['mean_square_ratio'], d['fitted']['mean_square_ratio']
+    ({'stated': 10.0, 'fitted': 1.0, 'uncertainty': 0.1, 'n_stated': 10, 'n_fitted': 10}, 52.0, 2.5)
+    >>> d['reduction'], d['stated']['within_3x'], d['fitted']['within_3x'], d['compared']
+    (20.8, 1, 2, 2)
+    """
+    import math
+
+    def clean(v):
+        return None if v is None or not math.isfinite(v) else float(v)
+
+    panels = {}
+    for row in stated.rows:
+        other = fitted.row(row.panel)
+        panels[row.panel] = {"stated": clean(row.ratio), "fitted": clean(other.ratio),
+                             "uncertainty": clean(row.uncertainty), "n_stated": row.n,
+                             "n_fitted": other.n}
+
+    def figures(cmp) -> dict:
+        rows = [r for r in cmp.rows if r.n > 0]
+        msr = sum(r.ratio ** 2 for r in rows) / len(rows) if rows else math.nan
+        return {"mean_square_ratio": clean(msr), "within_3x": sum(not r.flagged for r in rows)}
+
+    a, b = figures(stated), figures(fitted)
+    red = (a["mean_square_ratio"] / b["mean_square_ratio"]
+           if a["mean_square_ratio"] is not None and b["mean_square_ratio"] else None)
+    return {"panels": panels, "stated": a, "fitted": b,
+            "reduction": None if red is None else round(red, 12),
+            "compared": sum(1 for r in stated.rows if r.n > 0)}
+
+
+def _times_text(v) -> str:
+    return "-" if v is None else (f"{v:.2g}x" if v < 100 else f"{v:.0f}x")
+
+
+def fit_comparison_text(data: dict, *, stated: str, fitted: str) -> list[str]:
+    """The table of :func:`fit_comparison` (``data`` plus ``hypothesis``) as lines.
+
+    Examples
+    --------
+    >>> d = {'panels': {'u1': {'stated': 10.0, 'fitted': 1.0}}, 'compared': 1, 'reduction': 100.0,
+    ...      'stated': {'mean_square_ratio': 100.0, 'within_3x': 0},
+    ...      'fitted': {'mean_square_ratio': 1.0, 'within_3x': 1}, 'hypothesis': 'rk4-1ms'}
+    >>> print("\\n".join(fit_comparison_text(d, stated='paper', fitted='paper-fitted')))
+    panel    paper  paper-fitted
+    u1         10x            1x
+    mean over panels of (rms / reading uncertainty)²: paper 100, paper-fitted 1 (reduction 100x)
+    within 3x the reading uncertainty: paper 0 of 1 panels, paper-fitted 1 of 1
+    """
+    w = max(8, *(len(p) + 1 for p in data["panels"]))
+    lines = [f"{'panel':<{w}}{stated:>6}  {fitted:>{max(6, len(fitted))}}"]
+    for panel, p in data["panels"].items():
+        lines.append(f"{panel:<{w}}{_times_text(p['stated']):>6}  "
+                     f"{_times_text(p['fitted']):>{max(6, len(fitted))}}")
+    a, b, n = data["stated"], data["fitted"], data["compared"]
+    red = data["reduction"]
+    lines.append(f"mean over panels of (rms / reading uncertainty)²: {stated} "
+                 f"{a['mean_square_ratio']:.3g}, {fitted} {b['mean_square_ratio']:.3g} "
+                 f"(reduction {'-' if red is None else f'{red:.3g}x'})")
+    lines.append(f"within 3x the reading uncertainty: {stated} {a['within_3x']} of {n} panels, "
+                 f"{fitted} {b['within_3x']} of {n}")
+    return lines
+
+
+def _fit_skip(ctx: PaperContext, title: str, why: str) -> None:
+    out = ctx.out / "fit"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "comparison.txt").write_text(f"{title}: skipped: {why}\n", encoding="utf-8")
+    ctx.files["fit/comparison.txt"] = out / "comparison.txt"
+    ctx.files["fit/comparison.json"] = write_json(out / "comparison.json", {"skipped": why})
+    ctx.lines.append(f"{title}: skipped: {why}")
+
+
+def paper_fit_step(ctx: PaperContext) -> None:
+    """The ``dsclab paper`` step: the shipped fitted scenario (``paper-fitted``) beside the stated.
+
+    Simulates the scenario the shipped fit names (``fitted_scenario`` of
+    :func:`~dsclab.verify.studies.fit.shipped.shipped_fit`, over the job's horizon
+    when that is shorter; it does not re-run the fit) and compares it, like the
+    simulate step's stated run with the disturbance (``ctx.runs["noise"]``), with
+    the digitized curves.  Writes ``fit/comparison.txt``, ``fit/comparison.json``
+    (:func:`fit_comparison` plus which runs and the hypothesis), ``fit/fit_fig2.png``,
+    ``fit/fit_fig3.png``, ``fit/inferred.json`` (the shipped fit.json, rewritten) and
+    ``fit/fitted/`` (the fitted run); adds lines that label the fitted run as
+    inferred.  Skipped (with a line and a ``comparison.json`` saying why) when the
+    job's scenario does not track the paper's reference from its initial state.
+    """
+    from .studies.fit import shipped
+    from .studies.fit.figures import overlay_fig2, overlay_fig3
+    from .studies.paper_data import compare, compares_with_paper
+    title = "# the fitted scenario beside the stated one (paper-fitted, inferred by dsclab fit)"
+    ctx.lines.append("")
+    if not compares_with_paper(ctx.scenario):
+        _fit_skip(ctx, title, "the scenario does not track the paper's reference from the "
+                  "paper's initial state, so a fit to the paper's figures says nothing about it")
+        return
+    try:
+        info = shipped.shipped_fit()
+    except OSError:   # an installation without the shipped fit
+        _fit_skip(ctx, title, "no shipped fit in this installation "
+                  f"({shipped.SHIPPED_JSON.name} is missing)")
+        return
+    except ValueError as exc:
+        _fit_skip(ctx, title, f"the shipped {shipped.SHIPPED_JSON.name} does not parse ({exc})")
+        return
+    fitted_scen = Scenario.load(info["fitted_scenario"])
+    duration = ctx.scenario.simulation.duration
+    if duration < fitted_scen.simulation.duration:
+        fitted_scen = fitted_scen.with_simulation(duration=duration)
+    out = ctx.out / "fit"
+    stated_run = ctx.runs["noise"]
+    fitted_run = run_simulation(fitted_scen, out / "fitted", progress=ctx.progress, figures=False)
+    ctx.files.update({f"fit/fitted/{k}": v for k, v in fitted_run.files.items()})
+    traces = (stated_run.trace, fitted_run.trace)
+    data = fit_comparison(compare(stated_run.trace), compare(fitted_run.trace))
+    best = info.get("best_hypothesis") or {}
+    data.update({"stated_scenario": ctx.scenario.name, "stated_run": "noise",
+                 "fitted_scenario": fitted_scen.name, "label": FIT_LABEL,
+                 "hypothesis": best.get("name"),
+                 "figure_time_offset": fitted_scen.figure_time_offset,
+                 "duration": duration, "undetermined": list(info.get("undetermined", [])),
+                 "fit_stated_reduction": (info.get("mean_square_ratio") or {}).get("reduction"),
+                 "inferred": "inferred.json"})
+    ctx.files["fit/inferred.json"] = write_json(out / "inferred.json", info)
+    ctx.files["fit/comparison.json"] = write_json(out / "comparison.json", data)
+    fitted_name = f"{fitted_scen.name} ({FIT_LABEL})"
+    table = fit_comparison_text(data, stated=ctx.scenario.name, fitted=fitted_scen.name)
+    labels = {e.get("name"): e.get("label") or e.get("name") for e in info.get("estimates", [])}
+    undetermined = ", ".join(str(labels.get(u, u)) for u in data["undetermined"]) or "none"
+    lines = [f"{title}", f"{fitted_name}: the constants the paper does not print, fitted to "
+             f"its own figures under the hypothesis {best.get('name')!s} "
+             f"({best.get('description', '')}); the stated-assumption run "
+             f"({ctx.scenario.name}, noise/) stays the reproduction",
+             *table, f"undetermined by the figures: {undetermined}"]
+    if info.get("converged") is False:
+        lines.append("the shipped fit did not converge: it is the best point dsclab fit found")
+    if ctx.scenario.name == fitted_scen.name:
+        lines.insert(1, f"(the job's scenario is {fitted_scen.name} itself: both columns are "
+                        "inferred runs)")
+    (out / "comparison.txt").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    ctx.files["fit/comparison.txt"] = out / "comparison.txt"
+    ctx.files["fit/fit_fig2.png"] = overlay_fig2(traces, out / "fit_fig2.png")
+    ctx.files["fit/fit_fig3.png"] = overlay_fig3(traces, out / "fit_fig3.png")
+    ctx.lines += lines

@@ -346,6 +346,42 @@ def _tune(out: Path) -> str:
     return text + "\n\n" + "\n".join(rows)
 
 
+def _fit(out: Path) -> str:
+    d = _load(out, Path("fit") / "comparison.json")
+    if "skipped" in d:
+        return f"Not shown: {d['skipped']}."
+    info = _load(out, Path("fit") / "inferred.json")
+    best = info.get("best_hypothesis") or {}
+    n, st, fi = d["compared"], d["stated"], d["fitted"]
+    text = (f"`{d['fitted_scenario']}` ({d['label']}) beside `{d['stated_scenario']}`, both "
+            f"re-simulated by `dsclab paper`: best hypothesis **{best.get('name')}** "
+            f"({best.get('description', '')}), figure time offset "
+            f"{_g(d['figure_time_offset'])} s. The mean over panels of (rms / reading "
+            f"uncertainty)² goes from {_g(st['mean_square_ratio'])} to "
+            f"{_g(fi['mean_square_ratio'])}: **reduction {_g(d['reduction'])}×**; within 3× "
+            f"the reading uncertainty: {st['within_3x']} of {n} panels stated, "
+            f"{fi['within_3x']} of {n} fitted.")
+    rows = ["| panel | stated | fitted (inferred) |", "|---|---|---|"]
+    rows += [f"| {panel} | {_g(p['stated'], 2)}× | {_g(p['fitted'], 2)}× |"
+             for panel, p in d["panels"].items()]
+    est = ["| constant | stated | inferred | 95 % interval |", "|---|---|---|---|"]
+    for e in info.get("estimates", []):
+        hw = e.get("half_width_95")
+        interval = ("undetermined" if hw is None or not e.get("determined") else
+                    f"{_g(e['value'] - hw)} … {_g(e['value'] + hw)}")
+        unit = f" ({e['unit']})" if e.get("unit") else ""
+        bound = " (at its bound)" if e.get("at_bound") else ""
+        est.append(f"| {e.get('label') or e['name']}{unit} | {_g(e.get('stated'))} | "
+                   f"{_g(e['value'])} | {interval}{bound} |")
+    labels = {e.get("name"): e.get("label") or e.get("name") for e in info.get("estimates", [])}
+    und = [str(labels.get(u, u)) for u in d.get("undetermined") or []]
+    tail = ("Undetermined by the figures: " + ", ".join(und) + "." if und else
+            "Every fitted constant is determined by the figures.")
+    if info.get("converged") is False:
+        tail += " The fit did not converge: this is the best point it found."
+    return "\n\n".join([text, "\n".join(rows), "\n".join(est), tail])
+
+
 def _timings(out: Path) -> str:
     meta = _load(out, "paper.json")
     lines = ["| step | time (s) |", "|---|---|"]
@@ -372,6 +408,7 @@ BLOCKS: dict[str, Block] = {
     "adaptation": Block(_adaptation),
     "guarantee": Block(_guarantee),
     "tune": Block(_tune),
+    "fit": Block(_fit),
     "paper-timing": Block(_timings, timing=True),
     "montecarlo": Block(_montecarlo, source="montecarlo"),
 }

@@ -87,7 +87,8 @@ def _paths():
     work = {("simulation", "dt"), ("simulation", "duration"), ("disturbance", "hold")}
     out = [(t, k) for t in _TABLES for k in doc[t] if (t, k) not in work]
     # reference segments are left out: each valid schedule compiles anew (seconds)
-    return out + [("name",), ("description",)]
+    return out + [("name",), ("description",), ("initial", "x2f"), ("initial", "x3f"),
+                  ("figure_time_offset",)]
 
 
 @pytest.mark.slow

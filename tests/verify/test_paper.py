@@ -98,6 +98,7 @@ def test_the_comparison_step_flags_panels_and_skips_other_manoeuvres(tmp_path):
 # --------------------------------------------------------------------------------------
 
 import json  # noqa: E402
+import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
@@ -242,3 +243,103 @@ def test_a_failing_step_stops_the_workers_still_running(tmp_path, monkeypatch):
     while process_alive(pid) and time.monotonic() - t0 < 30:
         time.sleep(0.1)
     assert not process_alive(pid)
+
+
+# --------------------------------------------------------------------------------------
+# the fitted scenario beside the stated one (issue 15)
+# --------------------------------------------------------------------------------------
+
+from dsclab.verify.paper_steps import fit_comparison, paper_fit_step  # noqa: E402
+from dsclab.verify.run import run_simulation  # noqa: E402
+from dsclab.verify.studies.fit import shipped  # noqa: E402
+from dsclab.verify.studies.paper_data import Comparison, PanelDiff, compare  # noqa: E402
+
+
+def _fake_fit(undetermined):
+    """A fit.json of the shipped form (only what the step reads, and its estimates)."""
+    return {"scenario": "paper", "fitted_scenario": "paper-fitted",
+            "best_hypothesis": {"name": "hyp-<b>x</b>", "integrator": "rk4", "dt": 0.001,
+                                "disturbance": True, "hold": "step", "description": "a test"},
+            "mean_square_ratio": {"stated": 100.0, "fitted": 2.0, "reduction": 50.0},
+            "undetermined": list(undetermined), "hypotheses": [], "panels": [],
+            "converged": not undetermined,
+            "estimates": [{"name": "x3f0_2", "label": "x3f(0)[2]", "value": 0.0}]}
+
+
+@pytest.mark.parametrize("undetermined", [[], ["delta2", "x3f0_2"]])
+def test_the_fit_step_labels_the_fitted_run_and_agrees_with_its_data(tmp_path, monkeypatch,
+                                                                     undetermined):
+    monkeypatch.setattr(shipped, "shipped_fit", lambda: _fake_fit(undetermined))
+    paper = Scenario.load("paper").with_simulation(duration=1.0)
+    ctx = PaperContext(scenario=paper, out=tmp_path, progress=False)
+    ctx.runs["noise"] = run_simulation(paper.with_noise(True), tmp_path / "noise", figures=False)
+    paper_fit_step(ctx)
+    fit = tmp_path / "fit"
+    for name in ("comparison.txt", "comparison.json", "fit_fig2.png", "fit_fig3.png",
+                 "inferred.json", "fitted/trace.npz"):
+        assert (fit / name).is_file(), name
+        assert f"fit/{name.replace('.npz', '')}" in ctx.files or f"fit/{name}" in ctx.files
+    data = json.loads((fit / "comparison.json").read_text(encoding="utf-8"))
+    inferred = json.loads((fit / "inferred.json").read_text(encoding="utf-8"))
+    assert inferred == _fake_fit(undetermined)
+    # the numbers are those of the two runs, compared afresh
+    from dsclab.verify.sim.trace import Trace
+    fitted = Trace.load(fit / "fitted" / "trace.npz")
+    assert fitted.t[-1] == pytest.approx(1.0, rel=0, abs=1e-9)   # the job's horizon
+    again = fit_comparison(compare(ctx.runs["noise"].trace), compare(fitted))
+    for key in ("stated", "fitted", "compared"):
+        assert data[key] == again[key], key
+    assert data["reduction"] == pytest.approx(again["reduction"], rel=1e-12, abs=0)
+    assert data["hypothesis"] == "hyp-<b>x</b>" and data["undetermined"] == undetermined
+    text = "\n".join(ctx.lines)
+    assert "paper-fitted (inferred by dsclab fit)" in text and "hyp-<b>x</b>" in text
+    assert f"(reduction {data['reduction']:.3g}x)" in text
+    assert (f"paper {data['stated']['within_3x']} of {data['compared']} panels, paper-fitted "
+            f"{data['fitted']['within_3x']} of {data['compared']}") in text
+    shown = ", ".join(u.replace("x3f0_2", "x3f(0)[2]") for u in undetermined) or "none"
+    assert f"undetermined by the figures: {shown}\n" in text + "\n"
+    assert ("did not converge" in text) is bool(undetermined)
+    assert (fit / "comparison.txt").read_text(encoding="utf-8").strip() in text
+
+
+def test_the_fit_step_is_skipped_for_another_manoeuvre(tmp_path, monkeypatch):
+    import dataclasses
+    monkeypatch.setattr(shipped, "shipped_fit", lambda: pytest.fail("the fit was read"))
+    paper = Scenario.load("paper").with_simulation(duration=1.0)
+    other = paper.replace(initial=dataclasses.replace(paper.initial, robot=(2.5, 1.5, 0.0)))
+    ctx = PaperContext(scenario=other, out=tmp_path, progress=False)
+    paper_fit_step(ctx)
+    assert "skipped: the scenario does not track the paper's reference" in ctx.lines[-1]
+    data = json.loads((tmp_path / "fit" / "comparison.json").read_text(encoding="utf-8"))
+    assert set(data) == {"skipped"} and not (tmp_path / "fit" / "fit_fig2.png").exists()
+
+
+def _cmp(*ratios):
+    return Comparison(rows=[PanelDiff(f"p{i}", 5, r * 0.1, r, r * 0.1, 1.0, "t", 1.0, 0.1)
+                            for i, r in enumerate(ratios)])
+
+
+def test_fit_comparison_counts_panels_within_3x_and_skips_empty_panels():
+    stated, fitted = _cmp(10.0, 3.5, 1.0), _cmp(2.0, 2.9, 1.0)
+    d = fit_comparison(stated, fitted)
+    assert (d["stated"]["within_3x"], d["fitted"]["within_3x"]) == (1, 3)
+    assert d["fitted"]["mean_square_ratio"] == pytest.approx((4 + 2.9 ** 2 + 1) / 3,
+                                                             rel=1e-12, abs=0)
+    # one panel just over 3x in the fitted run: the count drops
+    assert fit_comparison(stated, _cmp(2.0, 3.1, 1.0))["fitted"]["within_3x"] == 2
+    # a panel with no compared point counts neither in the mean nor in the panels
+    empty = Comparison(rows=[*_cmp(10.0).rows, PanelDiff("p1", 0, math.nan, math.nan,
+                                                         math.nan, 0.0, "t", 1.0, 0.1)])
+    d = fit_comparison(empty, empty)
+    assert d["compared"] == 1 and d["stated"]["mean_square_ratio"] == pytest.approx(100.0)
+    assert d["panels"]["p1"]["stated"] is None and d["reduction"] == pytest.approx(1.0)
+
+
+def test_the_fit_step_without_a_shipped_fit_says_so(tmp_path, monkeypatch):
+    def missing():
+        raise FileNotFoundError("paper-fitted.fit.json")
+    monkeypatch.setattr(shipped, "shipped_fit", missing)
+    ctx = PaperContext(scenario=Scenario.load("paper"), out=tmp_path, progress=False)
+    paper_fit_step(ctx)
+    assert "skipped: no shipped fit in this installation" in ctx.lines[-1]
+    assert "skipped" in json.loads((tmp_path / "fit" / "comparison.json").read_text())

@@ -107,3 +107,52 @@ def test_a_changed_number_is_caught_and_rewritten(paper_out, tmp_path, capsys):
     assert readme_main(["--from", str(changed), "--readme", str(copy), "--check"]) == 0
     assert readme_main(["--from", str(tmp_path / "none"), "--readme", str(copy),
                         "--check"]) == 2
+
+
+def _fit_outputs(root, *, undetermined=(), skipped=None):
+    fit = root / "fit"
+    fit.mkdir(parents=True)
+    if skipped:
+        (fit / "comparison.json").write_text(json.dumps({"skipped": skipped}))
+        return root
+    (fit / "comparison.json").write_text(json.dumps({
+        "panels": {"u1": {"stated": 2.2, "fitted": 0.4}, "a4hat": {"stated": 320.0,
+                                                                   "fitted": 4.0}},
+        "stated": {"mean_square_ratio": 51202.4, "within_3x": 1},
+        "fitted": {"mean_square_ratio": 8.08, "within_3x": 1}, "reduction": 6337.0,
+        "compared": 2, "stated_scenario": "paper", "fitted_scenario": "paper-fitted",
+        "label": "inferred by dsclab fit", "figure_time_offset": 0.012,
+        "undetermined": list(undetermined)}))
+    est = [{"name": "delta1", "label": "δ1", "unit": "", "stated": 1.0, "value": 1.5,
+            "half_width_95": 0.25, "determined": True, "at_bound": False}]
+    est += [{"name": u, "label": u, "unit": "A", "stated": 0.0, "value": 0.3,
+             "half_width_95": None, "determined": False, "at_bound": False}
+            for u in undetermined]
+    (fit / "inferred.json").write_text(json.dumps({
+        "best_hypothesis": {"name": "rk4-1ms", "description": "RK4 at 1 ms"}, "estimates": est}))
+    return root
+
+
+def test_the_fit_block_says_what_the_files_say(tmp_path):
+    text = readme.render(_fit_outputs(tmp_path / "a"), names=["fit"])["fit"]
+    assert "**reduction 6337×**" in text and "51 202 to 8.08" in text
+    assert "| a4hat | 320× | 4× |" in text and "| δ1 | 1 | 1.5 | 1.25 … 1.75 |" in text
+    assert "best hypothesis **rk4-1ms** (RK4 at 1 ms)" in text
+    assert "1 of 2 panels stated, 1 of 2 fitted" in text
+    assert "Every fitted constant is determined" in text
+    text = readme.render(_fit_outputs(tmp_path / "b", undetermined=["x3f0_1"]),
+                         names=["fit"])["fit"]
+    assert "Undetermined by the figures: x3f0_1." in text and "| undetermined |" in text
+    assert "did not converge" not in text
+    root = _fit_outputs(tmp_path / "d", undetermined=["x2f_1"])
+    info = json.loads((root / "fit" / "inferred.json").read_text())
+    info["converged"] = False
+    info["estimates"][1]["label"] = "x2f(0)[1]"    # named by its label
+    (root / "fit" / "inferred.json").write_text(json.dumps(info))
+    text = readme.render(root, names=["fit"])["fit"]
+    assert "Undetermined by the figures: x2f(0)[1]." in text and "did not converge" in text
+    text = readme.render(_fit_outputs(tmp_path / "c", skipped="not the paper's task"),
+                         names=["fit"])["fit"]
+    assert text == "Not shown: not the paper's task."
+    with pytest.raises(readme.ReadmeError, match="comparison.json: not found"):
+        readme.render(tmp_path / "none", names=["fit"])

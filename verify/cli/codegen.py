@@ -89,7 +89,10 @@ def run(args) -> int:
           f"({st['transcendental']} transcendental), no heap, no work arrays; "
           + ("xc may be updated in place (res[1] == arg[4])" if gen.stats["in_place"]
              else "xc_next must not alias xc"))
-    print("  start it with dsc_controller_init (xc(0) of (16), (23)); usage: README.md")
+    given = [f"initial.{k}" for k in ("x2f", "x3f") if getattr(scenario.initial, k) is not None]
+    print("  start it with dsc_controller_init (xc(0) of (16), (23))"
+          + (f"; this scenario sets {' and '.join(given)}: set xc[0..3] after the call "
+             "(closed_loop.c does, with XF0)" if given else "") + "; usage: README.md")
     print(f"  build: make -C {args.out}   or   cmake -S {args.out} -B {args.out}/build && "
           f"cmake --build {args.out}/build")
     if args.real == "float":

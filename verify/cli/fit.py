@@ -49,14 +49,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
                         "(default 20%%); repeatable")
     p.add_argument("--hypotheses", type=Path, default=None, metavar="FILE",
                    help="TOML file of [[hypothesis]] tables (integrator, dt, disturbance, hold) "
-                        f"(default: the shipped {DEFAULT_FILE.name}, 8 hypotheses)")
+                        f"(default: the shipped {DEFAULT_FILE.name}, 9 hypotheses)")
     p.add_argument("--starts", type=positive_int("starts"), default=2, metavar="N",
-                   help="starts of the refinement: the best screened point plus N - 1 seeded "
-                        "random ones")
+                   help="starts of the base fit: the stated constants plus N - 1 seeded random "
+                        "points near them")
     p.add_argument("--seed", type=nonneg_int("seed"), default=0, help="seed of the random starts")
-    p.add_argument("--screen", type=positive_int("screen"), default=10, metavar="N",
-                   help="residual evaluations of each hypothesis' screening fit")
-    p.add_argument("--max-evaluations", type=positive_int("max-evaluations"), default=60,
+    p.add_argument("--screen", type=positive_int("screen"), default=8, metavar="N",
+                   help="residual evaluations of each hypothesis' fit from the base optimum")
+    p.add_argument("--max-evaluations", type=positive_int("max-evaluations"), default=80,
                    metavar="N", help="residual evaluations per refinement start")
     p.add_argument("--until", type=positive_float("until"), default=None, metavar="SECONDS",
                    help="compare only the digitized points up to this time (default: all 60 s)")

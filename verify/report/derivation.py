@@ -747,6 +747,20 @@ display(*outputs.figures("sweep"), *outputs.figures("sensitivity"))
 display(*[x for x in (outputs.table("tune/tune.txt"), *outputs.figures("tune")) if x])
 
 # %% [markdown]
+# ### What the paper did not print
+#
+# The paper leaves δ1, δ2, the filter states x2f(0) of (16) and x3f(0) of (23) (eq16, eq23),
+# z(0), ia(0), â(0) and its integration open. `dsclab fit` inferred them from the paper's own
+# figures (the shipped scenario `paper-fitted`); the runs above keep the stated assumptions.
+
+# %%
+from dsclab.verify.report.fit_section import fit_section
+from dsclab.verify.studies.paper_data import compares_with_paper
+
+display(*fit_section(outputs, figures=outputs.figures("fit"),
+                     compares=compares_with_paper(scenario)))
+
+# %% [markdown]
 # ### Other figures of this run
 #
 # Any other figure `dsclab paper` wrote into this directory.

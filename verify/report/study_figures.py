@@ -2,7 +2,7 @@
 
 When the main job builds the report, the report's directory already holds what
 the studies wrote (:data:`STUDY_FIGURES`: ``fig2.png`` … ``remark5.png``,
-``sweep/plots/*.png``, and the ``.txt`` tables beside them).  The notebook asks a
+``sweep/plots/*.png``, ``fit/*.png``, and the ``.txt`` tables beside them).  The notebook asks a
 :class:`StudyOutputs` for them section by section; each figure is handed out once
 (:meth:`StudyOutputs.figure`), so it is embedded exactly once, as PNG data (the
 page stays self-contained).  :meth:`StudyOutputs.leftover` hands out any other
@@ -46,13 +46,16 @@ class StudyFigure:
     """A figure ``dsclab paper`` writes: where, which section of the report shows it, caption.
 
     ``pattern`` is a path relative to the directory (``fnmatch`` wildcards allowed);
-    ``drawn_here``: the report draws its own version when the file is absent.
+    ``drawn_here``: the report draws its own version when the file is absent;
+    ``paper_task``: written only for a scenario that tracks the paper's reference
+    (its absence is explained in its section, not listed as missing).
     """
 
     pattern: str
     section: str
     caption: str
     drawn_here: bool = False
+    paper_task: bool = False
 
 
 #: The study figures of ``dsclab paper``, in the order the report shows them.
@@ -82,6 +85,14 @@ STUDY_FIGURES: tuple[StudyFigure, ...] = (
                 "objective per iteration"),
     StudyFigure("tune/before_after.png", "tune", "A tuned design (dsclab paper, dsclab tune): "
                 "the paper's gains and the tuned ones on the scenario's own seed"),
+    StudyFigure("fit/fit_fig2.png", "fit", "What the paper did not print (dsclab paper, "
+                "dsclab fit): Fig. 2 with the stated constants (grey), the inferred ones of "
+                "paper-fitted (red, in figure time) and the paper digitized (dots)",
+                paper_task=True),
+    StudyFigure("fit/fit_fig3.png", "fit", "What the paper did not print (dsclab paper, "
+                "dsclab fit): Fig. 3 with the stated constants (grey), the inferred ones of "
+                "paper-fitted (red, in figure time) and the paper digitized (dots)",
+                paper_task=True),
 )
 
 
@@ -213,9 +224,13 @@ class StudyOutputs:
         return None if text is None else Text(text, title=f"{name} of dsclab paper")
 
     def missing(self) -> list[str]:
-        """The study figures the report cannot show (it draws none of its own for them)."""
+        """The study figures the report cannot show (it draws none of its own for them).
+
+        The paper-task figures (:attr:`StudyFigure.paper_task`) are not listed: their
+        section says why they are absent.
+        """
         return [f.pattern for f in STUDY_FIGURES
-                if not f.drawn_here and not self._matches(f.pattern)]
+                if not f.drawn_here and not f.paper_task and not self._matches(f.pattern)]
 
     def missing_note(self) -> Note | None:
         """One line: which study figures are not included and which command makes them."""

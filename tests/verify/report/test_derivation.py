@@ -85,3 +85,27 @@ def test_report_of_a_short_scenario_builds(tmp_path):
              for o in c.outputs if "text/markdown" in o.get("data", {})]
     assert any("needs a run longer than 20 s; the scenario runs 5 s." in n for n in notes)
     assert "derivation.html" in {p.name for p in result.files.values()}
+
+
+@pytest.mark.parametrize("scenario, says", [
+    (Scenario.paper(), "Inferred, not stated"),
+    (Scenario.load(MY_ROBOT), "does not track the paper's reference")])
+def test_the_section_what_the_paper_did_not_print_runs(scenario, says, capsys, monkeypatch):
+    """The cell of the section, on a fit.json of the shipped form (no dsclab paper outputs)."""
+    from dsclab.verify.studies.fit import shipped
+    monkeypatch.setattr(shipped, "shipped_fit", lambda: {
+        "scenario": "paper", "fitted_scenario": "paper-fitted", "converged": True,
+        "best_hypothesis": {"name": "h0", "description": "d"}, "undetermined": ["delta2"],
+        "mean_square_ratio": {"stated": 9.0, "fitted": 1.0, "reduction": 9.0},
+        "estimates": [], "hypotheses": [], "panels": [], "after_note": ""})
+    code = [c.source for c in jupytext.reads(SOURCE.read_text(encoding="utf-8"),
+                                             fmt="py:percent").cells if c.cell_type == "code"]
+    cell = next(c for c in code if "fit_section(" in c)
+    setup = next(c for c in code if "scenario = Scenario.load(SCENARIO)" in c)
+    ns: dict = {}
+    exec(setup.split("scenario = Scenario.load(SCENARIO)")[0], ns)
+    ns.update(scenario=scenario, outputs=StudyOutputs(None, scenario=scenario.name))
+    capsys.readouterr()
+    exec(cell, ns)
+    out = capsys.readouterr().out
+    assert says in out and "do not determine: delta2" in out and "optimistic" in out

@@ -12,10 +12,11 @@ from dsclab.verify.report.build import ReportResult, _embedded_files, report_sou
 from dsclab.verify.report.html_page import external_references, render_html
 from dsclab.verify.report.study_figures import FILE_KEY, STUDY_FIGURES, StudyOutputs
 
-#: Every figure name the main job writes today (sweep/plots and tune hold two).
+#: Every figure name the main job writes today (sweep/plots, tune and fit hold two).
 NAMES = ["fig2.png", "fig3.png", "complexity.png", "adaptation.png", "remark5.png",
          "filters.png", "sweep/plots/oat_overview.png", "sweep/plots/oat_panels.png",
-         "tornado.png", "guarantee.png", "tune/convergence.png", "tune/before_after.png"]
+         "tornado.png", "guarantee.png", "tune/convergence.png", "tune/before_after.png",
+         "fit/fit_fig2.png", "fit/fit_fig3.png"]
 
 
 def tiny_png(level: int) -> bytes:
@@ -56,7 +57,7 @@ def _sections_in_order(outputs):
     """What the notebook asks for, section by section, then the leftovers."""
     cells = [[outputs.figure("fig2.png"), outputs.figure("fig3.png")]]
     cells += [outputs.figures(s) for s in ("theorem1", "remark3", "remark6", "remark5", "analysis",
-                                           "sweep", "sensitivity", "tune")]
+                                           "sweep", "sensitivity", "tune", "fit")]
     cells.append(outputs.leftover())
     return [[o for o in objs if o is not None] for objs in cells]
 
@@ -99,8 +100,8 @@ def test_without_main_job_outputs_a_one_line_note_names_the_missing_figures(tmp_
     for fig in STUDY_FIGURES:
         assert (fig.pattern.replace(".", "\\.").replace("/", "\\/").replace("*", "\\*")
                 .replace("_", "\\_") in note) \
-            == (not fig.drawn_here), fig.pattern
-    assert _sections_in_order(outputs) == [[]] * 10
+            == (not fig.drawn_here and not fig.paper_task), fig.pattern
+    assert _sections_in_order(outputs) == [[]] * 11
     # one figure arrives: it leaves the note
     write_outputs(tmp_path, ["tornado.png"])
     again = StudyOutputs(tmp_path, scenario="paper")

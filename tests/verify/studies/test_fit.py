@@ -195,3 +195,50 @@ def test_small_fit_does_not_claim_convergence_within_a_budget_of_one(paper):
     r = fit(paper.with_simulation(duration=2.0), hypotheses=[EULER_10MS], screen=1,
             max_evaluations=1, starts=1, workers=1)
     assert not r.converged and "did NOT converge" in r.summary_line()
+
+
+FINE = Hypothesis("exact", "rk4", 0.001, True, fine_start=5e-5)
+
+
+def test_jacobian_with_a_fine_start_agrees_with_central_differences(paper):
+    ps = ParameterSet.for_scenario(paper)
+    pb = Problem(paper, FINE, ps, Panels.paper(until=2.0))
+    th = _moved(ps)
+    J = pb.evaluate(th, jacobian=True).J
+    for name in ("x3f_1", "ahat_4", "delta1", "time_offset"):
+        j = ps.names.index(name)
+        e = 1e-4 * ps.scale[j]
+        up, dn = th.copy(), th.copy()
+        up[j] += e
+        dn[j] -= e
+        fd = (pb.evaluate(up, jacobian=False).r - pb.evaluate(dn, jacobian=False).r) / (2 * e)
+        assert np.linalg.norm(J[:, j] - fd) <= 1e-4 * np.linalg.norm(fd), name
+
+
+def test_a_fine_start_is_the_converged_solution(paper):
+    """At constants whose start transient RK4 at 0.5 ms does not resolve, the fine start
+    (then 1 ms) agrees with RK4 at 0.05 ms throughout, and plain RK4 at 0.5 ms does not."""
+    ps = ParameterSet.for_scenario(paper)
+    # a point an early fit at 0.5 ms steps reached: a 658 V spike at 23 ms that RK4 at
+    # 0.5 ms does not resolve (372 V at 1 ms from the start with 0.25 ms or finer steps)
+    hard = {"delta1": 0.88277, "delta2": 1.0143, "x2f_1": -3.716, "x2f_2": 7.0575,
+            "x3f_1": -7.1858, "x3f_2": 13.354, "ahat_1": -0.0018078, "ahat_2": -0.024884,
+            "ahat_3": 0.0011347, "ahat_4": 5.9446e-06}
+    th = ps.stated.copy()
+    for k, v in hard.items():
+        th[ps.names.index(k)] = v
+    pan = Panels.paper(until=3.0)
+    fine = Problem(paper, FINE, ps, pan).evaluate(th, jacobian=False).r
+    ref = Problem(paper, Hypothesis("rk4-0.05ms", "rk4", 5e-5, True), ps, pan).evaluate(
+        th, jacobian=False).r
+    coarse = Problem(paper, Hypothesis("rk4-0.5ms", "rk4", 5e-4, True), ps, pan).evaluate(
+        th, jacobian=False).r
+    assert np.linalg.norm(fine - ref) < 0.1 * np.linalg.norm(coarse - ref)
+
+
+def test_fine_start_is_validated():
+    with pytest.raises(ScenarioError, match="fine_start"):
+        Hypothesis("a", "euler", 0.001, False, fine_start=1e-5)
+    with pytest.raises(ScenarioError, match="fine_start"):
+        Hypothesis("a", "rk4", 0.001, False, fine_start=0.003)
+    assert FINE.apply(Scenario.load("paper")).simulation.integrator == "adaptive"

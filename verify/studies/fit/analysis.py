@@ -9,9 +9,11 @@ the error scale is taken from the misfit), and 95 % intervals are ±1.96σ.  The
 reading errors are systematic and correlated along a stroke, so these intervals
 are optimistic; they say what the data *can* tell apart, not a coverage
 guarantee.  The inverse is taken through the singular values of the Jacobian
-scaled by the parameters' scales: directions whose singular value is below
-:data:`RANK_RTOL` times the largest carry no information and make every
-parameter that loads on them undetermined.
+scaled by the parameters' scales: every singular value enters (a small one
+widens the intervals of the parameters along its direction), except those below
+:data:`RANK_RTOL` times the largest, which are zero to round-off: a parameter
+with a weight above 10⁻³ on such a direction is undetermined (an infinite
+interval).
 
 **Determined** means a finite 95 % interval narrower than :data:`DETERMINED_FRACTION`
 of the parameter's search box, and not at a bound.
@@ -48,8 +50,10 @@ from .residuals import PATH_UNCERTAINTY, Panels
 __all__ = ["Estimate", "Identifiability", "PanelVerdict", "estimates", "shape_of",
            "RANK_RTOL", "DETERMINED_FRACTION", "Z95"]
 
-#: Singular values below this times the largest are treated as zero.
-RANK_RTOL = 1e-9
+#: Singular values below this times the largest are treated as zero (numerical rank); the
+#: others all enter the covariance, so a small one widens the intervals of the parameters
+#: that load on it.
+RANK_RTOL = 1e-12
 #: A parameter is determined when its 95 % half-width is below this fraction of its box.
 DETERMINED_FRACTION = 0.05
 #: Two-sided 95 % normal quantile.
@@ -178,7 +182,7 @@ def estimates(parameters: ParameterSet, panels: Panels, theta, r, J):
     null = Vt[~keep].T
     loads = np.sum(null ** 2, axis=1) if null.size else np.zeros(n)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    sd = np.where(loads > 1e-6, np.inf, sd)
+    sd = np.where(loads > 1e-3, np.inf, sd)
     lo, hi = parameters.lower, parameters.upper
     out = []
     for j, p in enumerate(parameters.parameters):
@@ -256,18 +260,19 @@ class PanelVerdict:
         if self.explained:
             return f"explained within {FLAG_RATIO:g}x the reading uncertainty"
         text = f"not explained ({self.after:.3g}x)"
+        lead = "mostly" if self.shape_fraction >= 0.5 else "the largest single shape is"
         if self.shape == "offset":
-            text += f"; mostly an offset of {self.shape_value:+.3g}"
+            text += f"; {lead} an offset of {self.shape_value:+.3g}"
         elif self.shape == "lag":
-            text += (f"; mostly a lag: the paper's curve is the simulation delayed by "
+            text += (f"; {lead} a lag: the paper's curve is the simulation delayed by "
                      f"{self.shape_value:+.3g} s")
         elif self.shape == "scale":
-            text += f"; mostly a scale: the simulation is {self.shape_value:.3g}x the paper's"
+            text += f"; {lead} a scale: the simulation is {self.shape_value:.3g}x the paper's"
         if self.shape:
             text += f" ({100 * self.shape_fraction:.0f} % of it)"
         if self.release:
             text += (f"; releasing {self.release} ({100 * self.release_change:+.2g} %) would "
-                     f"bring it to about {self.release_after:.3g}x")
+                     f"bring it to about {self.release_after:.3g}x (linearized)")
         return text
 
     def to_dict(self) -> dict:

@@ -51,6 +51,19 @@ def _panel(ax, traces, signal, row, column, title, *, scale=1.0):
     ax.grid(True, lw=0.4, alpha=0.6)
 
 
+def _clip_to_paper(ax, traces, row: int, column: str) -> None:
+    """Limit a voltage panel to the digitized range (with a margin): the first milliseconds'
+    peak, which the figure cannot show, would flatten everything else; the title says it."""
+    _, y = paper_curves().series(column)
+    lo, hi = float(np.min(y)), float(np.max(y))
+    pad = 0.3 * (hi - lo) + 1.0
+    ax.set_ylim(lo - pad, hi + pad)
+    peaks = [float(np.nanmax(np.abs(tr.u[row]))) for tr in traces if tr is not None]
+    if peaks and max(peaks) > hi + pad:
+        ax.set_title(ax.get_title() + "  (peaks |u| " + ", ".join(f"{p:.3g}" for p in peaks)
+                     + " V off the axis)", fontsize="medium")
+
+
 def overlay_fig2(traces, path: str | Path) -> Path:
     """Fig. 2: the x–y path and S11, S12, S̄13."""
     c = paper_curves()
@@ -91,6 +104,8 @@ def overlay_fig3(traces, path: str | Path) -> Path:
             ("ahat", 3, "a4hat", "Fig. 3(d): â4 (×1e-5)", 1e-5))
     for ax, (sig, row, col, title, scale) in zip(axes, spec):
         _panel(ax, traces, sig, row, col, title, scale=scale)
+        if sig == "u":
+            _clip_to_paper(ax, traces, row, col)
         ax.legend(fontsize="x-small")
     fig.suptitle("dsclab fit: Fig. 3 with the stated and the fitted constants")
     path = Path(path)

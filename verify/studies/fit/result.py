@@ -54,6 +54,9 @@ class HypothesisRow:
     converged, fitted : bool
         ``fitted`` is False for an evaluated-only (adaptive) hypothesis.
     note : str
+    step_sensitive : bool or None
+        Whether its fit rests on the integration error of its step (None: not checked,
+        only the candidates better than the base are).
     """
 
     hypothesis: Hypothesis
@@ -63,10 +66,13 @@ class HypothesisRow:
     converged: bool
     fitted: bool
     note: str = ""
+    step_sensitive: bool | None = None
 
     @classmethod
     def from_solution(cls, sol, *, note: str) -> "HypothesisRow":
         """The row of a fitted hypothesis; ``note`` says how it was fitted."""
+        if "warm start diverged" in sol.message:
+            note += "; the warm start diverged under it, so it started from the stated constants"
         if not sol.converged:
             note += f" (stopped by the budget of {sol.evaluations} evaluations)"
         return cls(sol.hypothesis, sol.mean_square_ratio, dict(sol.ratios), sol.evaluations,
@@ -77,7 +83,7 @@ class HypothesisRow:
                 "mean_square_ratio": _num(self.mean_square_ratio),
                 "ratios": {k: _num(v) for k, v in self.ratios.items()},
                 "evaluations": self.evaluations, "converged": self.converged,
-                "fitted": self.fitted, "note": self.note}
+                "fitted": self.fitted, "note": self.note, "step_sensitive": self.step_sensitive}
 
 
 @dataclass(frozen=True)
@@ -104,6 +110,10 @@ class FitResult:
     options : dict
     traces : tuple
         (stated trace, fitted trace) for the figures (None when a run failed).
+    step_check : dict
+        The fitted scenario re-simulated at half its step (``msr``, ``msr_half``,
+        ``step_sensitive``) and the peak voltages (``max_u_stated``, ``max_u_fitted``,
+        ``max_u_half``).
     """
 
     scenario: Scenario
@@ -122,6 +132,7 @@ class FitResult:
     seconds: float
     options: dict
     traces: tuple = field(default=(None, None), repr=False)
+    step_check: dict = field(default_factory=dict)
 
     # -- figures of merit ------------------------------------------------------------------
     @property
@@ -157,7 +168,7 @@ class FitResult:
                     and r.mean_square_ratio != self.best.mean_square_ratio):
                 r = HypothesisRow(r.hypothesis, self.best.mean_square_ratio, dict(self.best.ratios),
                                   r.evaluations + self.best.evaluations, self.best.converged,
-                                  True, r.note + "; then refined from there")
+                                  True, r.note + "; then refined from there", r.step_sensitive)
             rows.append(r)
         return sorted(rows, key=lambda r: r.mean_square_ratio)
 
@@ -171,6 +182,11 @@ class FitResult:
         head = (f"best hypothesis {self.best.hypothesis.name}: mean over panels of "
                 f"(rms / reading uncertainty)^2 {_g(self.msr_before)} (stated) -> "
                 f"{_g(self.msr_after)} (fitted), {_g(self.reduction, 3)}x lower")
+        sc = self.step_check
+        if sc.get("step_sensitive"):
+            head += (f"; it rests on the integration error of {sc['integrator']} at "
+                     f"{sc['dt']:g} s: at half the step the same constants give "
+                     f"{_g(sc['msr_half'])}")
         if not self.converged:
             head += (f"; the fit did NOT converge in {self.best.evaluations} evaluations "
                      f"({self.best.message}); the best point found is reported")
@@ -189,6 +205,18 @@ class FitResult:
             lines.append(f"  {v.panel:<{w}}  {_g(v.before):>8}  {_g(v.after):>8}  {v.describe()}")
         if self.after is None:
             lines.append(f"  (the fitted scenario did not run: {self.after_note})")
+        sc = self.step_check
+        if "msr_half" in sc:
+            lines.append(f"  the fitted constants at half the step ({sc['integrator']}, "
+                         f"{sc['dt_half']:g} s): mean square ratio {_g(sc['msr_half'])} against "
+                         f"{_g(sc['msr'])} at {sc['dt']:g} s; "
+                         + ("the fit rests on the integration error of its step"
+                            if sc["step_sensitive"] else "the fit does not depend on the step"))
+        if "max_u_fitted" in sc:
+            lines.append(f"  peak |u|: {_g(sc['max_u_stated'])} V (stated), "
+                         f"{_g(sc['max_u_fitted'])} V (fitted)"
+                         + (f", {_g(sc['max_u_half'])} V (fitted, half the step)"
+                            if "max_u_half" in sc else ""))
         expl = sum(v.explained for v in self.verdicts)
         lines += [f"  {expl} of {len(self.verdicts)} panels explained within {FLAG_RATIO:g}x "
                   "the reading uncertainty", "",
@@ -200,8 +228,10 @@ class FitResult:
         for k, r in enumerate(rows, 1):
             h = r.hypothesis
             dist = f"held {h.hold:g} s" if h.disturbance else "off"
+            note = r.note + ("; REJECTED: rests on the integration error of its step (worse "
+                             "at half the step)" if r.step_sensitive else "")
             lines.append(f"  {k:>4}  {h.name:<{wn}}  {h.integrator:<10}  {h.dt:>8g}  {dist:<11}"
-                         f"  {_g(r.mean_square_ratio):>9}  {r.evaluations:>5}  {r.note}")
+                         f"  {_g(r.mean_square_ratio):>9}  {r.evaluations:>5}  {note}")
         ident = self.identifiability
         lines += ["", f"estimates (95 % intervals from J^T W J with the reading errors as "
                       f"2-sigma, scaled by the reduced chi^2 = {_g(ident.reduced_chi2)}; "
@@ -254,6 +284,7 @@ class FitResult:
             "seconds": self.seconds, "options": {k: _num(v) if not isinstance(v, dict) else v
                                                  for k, v in self.options.items()},
             "after_note": self.after_note,
+            "step_check": {k: _num(v) for k, v in self.step_check.items()},
         }
 
     def save(self, out: str | Path, *, force: bool = False, figures: bool = True) -> dict:

@@ -3,16 +3,19 @@
 1. **Base fit.**  The first fixed-step hypothesis (the stated one in the default
    set) is fitted to convergence (at most ``max_evaluations`` residual
    evaluations) from the stated constants and from ``starts − 1`` seeded random
-   starts (the stated point moved by a normal step of one scale per parameter,
-   clipped to the box), in ``workers`` processes.
+   starts (:func:`_starts`), in ``workers`` processes.
 2. **Rank.**  Every other fixed-step hypothesis is fitted from the base optimum
    for ``screen`` evaluations: warm starts, so that the ranking compares the
    hypotheses near their optima rather than how far a short fit got.  An
    ``adaptive`` hypothesis has no sensitivities: it is simulated at the best
    point of the hypotheses without a disturbance, and ranked by that
    evaluation (said so in its row).
-3. **Refine.**  When another hypothesis ranks first, it is fitted to
-   convergence from its ranked point.
+3. **Choose and refine.**  The best-ranked hypothesis whose fit does not rest
+   on the integration error of its step (:func:`_rests_on_step`: re-simulated at
+   half the step, its mean square ratio grows by at most
+   :data:`STEP_SENSITIVE`) is chosen; those passed over are flagged in the
+   table.  When it is not the base, it is fitted further from its ranked point
+   (``max_evaluations // 2`` evaluations).
 4. **Analyse.**  Intervals and identifiability at the optimum
    (:mod:`~dsclab.verify.studies.fit.analysis`), and per panel the released
    parameter that would remove most of what remains (one more Jacobian, with
@@ -34,12 +37,10 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import multiprocessing
 import sys
-import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -49,6 +50,7 @@ from ....design.scenario import Scenario
 from ..paper_data import compare, compares_with_paper
 from ...sim.errors import DivergenceError, IntegratorError
 from ...sim.simulation import simulate
+from ...sim.workers import process_pool
 from .analysis import PanelVerdict, estimates, shape_of
 from .hypotheses import Hypothesis, default_hypotheses
 from .model import SIGNALS
@@ -62,38 +64,104 @@ __all__ = ["fit", "FitInputError"]
 FitInputError = ScenarioError
 
 
-def _start_method() -> str:
-    if sys.platform.startswith("linux") and threading.active_count() == 1:
-        return "fork"
-    return "spawn"
-
-
 def _solve_task(args) -> Solution:
-    doc, hypothesis, release, until, start, max_evaluations = args
+    doc, hypothesis, release, until, start, max_evaluations, queue = args
     scenario = Scenario.from_dict(doc)   # a Scenario holds compiled callables: sent as data
     ps = ParameterSet.for_scenario(scenario, release=release)
     pb = Problem(scenario, hypothesis, ps, Panels.paper(until=until))
-    return solve(pb, ps.stated if start is None else start, max_evaluations=max_evaluations)
+    report = None if queue is None else queue.put
+    if start is not None and not pb.evaluate(start, jacobian=False).finite:
+        # the run diverges at the warm start under this hypothesis: start from the stated point
+        sol = solve(pb, ps.stated, max_evaluations=max_evaluations, on_evaluation=report)
+        return dataclasses.replace(sol, message="the warm start diverged under this "
+                                                "hypothesis, started from the stated constants; "
+                                                + sol.message)
+    return solve(pb, ps.stated if start is None else start, max_evaluations=max_evaluations,
+                 on_evaluation=report)
 
 
-def _map(tasks, workers: int, done=None):
-    """Run ``_solve_task`` over ``tasks``, in processes when ``workers`` > 1; keeps order."""
+class _Progress:
+    """A bar over residual evaluations (fed from the worker processes through a queue)."""
+
+    def __init__(self, total: int, enabled: bool, n_panels: int):
+        self.bar = None
+        self.n_panels = n_panels
+        self.best = math.inf
+        self.stage = ""
+        self.queue = None
+        self._manager = None
+        if enabled:
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, desc="dsclab fit", unit="eval", file=sys.stderr,
+                            dynamic_ncols=True)
+
+    def put(self, cost: float) -> None:
+        """One residual evaluation with cost ``cost`` (serial runs call this directly)."""
+        if self.bar is None:
+            return
+        self.best = min(self.best, cost)
+        self.bar.update(1)
+        self.bar.set_postfix_str(f"{self.stage}; best mean sq. ratio "
+                                 f"{self.best / self.n_panels:.4g}")
+
+    def set_stage(self, text: str) -> None:
+        self.stage = text
+        if self.bar is not None:
+            self.bar.set_postfix_str(text)
+
+    def worker_queue(self):
+        """A queue the workers can put costs on (None without a bar)."""
+        if self.bar is None:
+            return None
+        if self.queue is None:
+            import multiprocessing
+            self._manager = multiprocessing.Manager()
+            self.queue = self._manager.Queue()
+        return self.queue
+
+    def drain(self) -> None:
+        if self.queue is None:
+            return
+        import queue as _q
+        while True:
+            try:
+                self.put(self.queue.get_nowait())
+            except _q.Empty:
+                return
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+        if self._manager is not None:
+            self._manager.shutdown()
+
+
+def _map(tasks, workers: int, progress: _Progress):
+    """Run ``_solve_task`` over ``tasks`` (without their queue), in processes when
+    ``workers`` > 1; keeps order."""
     if workers <= 1 or len(tasks) <= 1:
         out = []
         for t in tasks:
-            out.append(_solve_task(t))
-            if done is not None:
-                done(out[-1])
+            sol = _solve_task((*t, None)) if progress.bar is None else \
+                _solve_serial(t, progress)
+            out.append(sol)
         return out
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
-                             mp_context=multiprocessing.get_context(_start_method())) as pool:
-        futures = [pool.submit(_solve_task, t) for t in tasks]
-        out = []
-        for f in futures:
-            out.append(f.result())
-            if done is not None:
-                done(out[-1])
-        return out
+    from concurrent.futures import wait
+    q = progress.worker_queue()
+    with process_pool(min(workers, len(tasks))) as pool:
+        futures = [pool.submit(_solve_task, (*t, q)) for t in tasks]
+        while not all(f.done() for f in futures):
+            wait(futures, timeout=0.25)
+            progress.drain()
+        progress.drain()
+        return [f.result() for f in futures]
+
+
+def _solve_serial(task, progress: _Progress) -> Solution:
+    """``_solve_task`` in this process, feeding the bar directly."""
+    class _Direct:
+        put = staticmethod(progress.put)
+    return _solve_task((*task, _Direct))
 
 
 def _simulate_ratios(scenario: Scenario):
@@ -112,7 +180,7 @@ def _ratios(comparison) -> dict:
 
 def fit(scenario: Scenario, *, release: Mapping[str, float] | None = None,
         hypotheses: Sequence[Hypothesis] | None = None, starts: int = 2, seed: int = 0,
-        screen: int = 10, max_evaluations: int = 60, workers: int = 2,
+        screen: int = 8, max_evaluations: int = 80, workers: int = 2,
         until: float | None = None, progress: bool = False) -> FitResult:
     """Fit the unstated constants of ``scenario`` to the digitized Fig. 2 and Fig. 3.
 
@@ -172,33 +240,23 @@ def fit(scenario: Scenario, *, release: Mapping[str, float] | None = None,
     panels = Panels.paper(until=until)
     _check_budget(ps, panels, fixed, starts=starts, screen=screen,
                   max_evaluations=max_evaluations, workers=workers)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=starts + len(fixed) + 3, desc="dsclab fit", unit="fit", file=sys.stderr,
-                   dynamic_ncols=True)
-
-    def tick(sol=None, text=""):
-        if bar is not None:
-            bar.update(1)
-            if sol is not None:
-                bar.set_postfix_str(f"{sol.hypothesis.name}: {sol.mean_square_ratio:.3g}")
-            elif text:
-                bar.set_postfix_str(text)
+    total = starts * max_evaluations + screen * (len(fixed) - 1)
+    prog = _Progress(total, progress, len(panels.names))
 
     try:
         doc = scenario.to_dict()
         rng = np.random.default_rng(seed)
         base = fixed[0]
         # 1. the base hypothesis from several starts
-        begin = [ps.stated] + [np.clip(ps.stated + rng.normal(size=len(ps)) * ps.scale,
-                                       ps.lower, ps.upper) for _ in range(starts - 1)]
+        begin = _starts(Problem(scenario, base, ps, panels), rng, starts)
+        prog.set_stage(f"base {base.name}")
         refined = _map([(doc, base, release, until, b, max_evaluations) for b in begin],
-                       workers, tick)
+                       workers, prog)
         base_best = min(refined, key=lambda s: s.cost)
         # 2. every other hypothesis from the base optimum
+        prog.set_stage("the other hypotheses")
         screened = [base_best] + _map([(doc, h, release, until, base_best.theta, screen)
-                                       for h in fixed[1:]], workers, tick)
+                                       for h in fixed[1:]], workers, prog)
         n = len(refined)
         rows = [HypothesisRow.from_solution(
             base_best, note=f"base: best of {n} start{'s' if n != 1 else ''}")]
@@ -216,29 +274,38 @@ def fit(scenario: Scenario, *, release: Mapping[str, float] | None = None,
                                       ratios, 0, False, False,
                                       f"evaluated at the point of {clean_best.hypothesis.name}"
                                       + (f"; {note}" if note else "")))
-        # 3. refine the best-ranked one when it is not the base
-        top = min(screened, key=lambda s: s.cost)
+        # 3. the best-ranked hypothesis whose fit does not rest on its step; refined when it
+        #    is not the base
+        sensitive: dict = {}
+        top = base_best
+        for cand in sorted(screened, key=lambda s: s.cost):
+            if cand is base_best or cand.cost >= base_best.cost:
+                break
+            sensitive[cand.hypothesis.name] = _rests_on_step(scenario, ps, cand)
+            if not sensitive[cand.hypothesis.name]:
+                top = cand
+                break
+        rows = [dataclasses.replace(r, step_sensitive=sensitive.get(r.hypothesis.name))
+                for r in rows]
         if top is not base_best:
+            prog.set_stage(f"refine {top.hypothesis.name}")
             refined = _map([(doc, top.hypothesis, release, until, top.theta,
-                             max_evaluations)], 1, tick)
-        else:
-            tick(text="base ranks first")
+                             max(1, max_evaluations // 2))], 1, prog)
         best = min(refined, key=lambda s: s.cost)
         # 3. analyse
         pb = Problem(scenario, best.hypothesis, ps, panels)
         at = pb.evaluate(best.theta, jacobian=True)
         est, ident = estimates(ps, panels, best.theta, at.r, at.J)
-        tick(text="analysis")
+        prog.set_stage("analysis")
         scores = _release_scores(scenario, best, release, panels, until)
-        tick(text="re-simulation")
+        prog.set_stage("re-simulation")
         # 4. re-simulate with the simulator's own definitions
         fitted = _fitted_scenario(scenario, ps, best)
         before_cmp, _, before_tr = _simulate_ratios(scenario)
         after_cmp, after_note, after_tr = _simulate_ratios(fitted)
-        tick()
+        step = _step_check(fitted, after_cmp, before_tr, after_tr)
     finally:
-        if bar is not None:
-            bar.close()
+        prog.close()
     verdicts = _verdicts(pb, best.theta, before_cmp, after_cmp, scores, panels)
     return FitResult(
         scenario=scenario, fitted=fitted, parameters=ps, hypotheses=rows, screened=screened,
@@ -247,7 +314,7 @@ def fit(scenario: Scenario, *, release: Mapping[str, float] | None = None,
         seconds=time.perf_counter() - t_start, options={
             "release": release, "starts": starts, "seed": seed, "screen": screen,
             "max_evaluations": max_evaluations, "workers": workers, "until": until},
-        traces=(before_tr, after_tr))
+        traces=(before_tr, after_tr), step_check=step)
 
 
 #: Seconds per step of one residual evaluation and per step and sensitivity pass of a
@@ -260,10 +327,10 @@ def _check_budget(ps: ParameterSet, panels: Panels, fixed, *, starts: int, scree
                   max_evaluations: int, workers: int) -> None:
     """Refuse a fit over the time or run budget (``--max-time``, ``--max-runs``) up front.
 
-    An upper bound: every evaluation of the screening and of every refinement start
-    counted with a Jacobian (``ceil(n/8)`` sensitivity passes over the run), plus the
-    analysis (a Jacobian with respect to every releasable parameter) and the two
-    re-simulations; the parallel part divided by ``workers``.
+    An upper bound: every evaluation counted with a Jacobian (``ceil(n/8)`` sensitivity
+    passes over the run) for the base fit's starts, the other hypotheses' fits and a
+    refinement of the costliest hypothesis, plus the analysis (a Jacobian with respect to
+    every releasable parameter); the parallel parts divided by ``workers``.
     """
     from ...sim.budget import check_runs, check_seconds
     from .model import DIRECTIONS
@@ -276,11 +343,12 @@ def _check_budget(ps: ParameterSet, panels: Panels, fixed, *, starts: int, scree
         nominal, per_pass = _SECONDS[h.integrator]
         return steps[h.name] * evals * (nominal + passes * per_pass)
 
-    screening = sum(cost(h, screen) for h in fixed)
+    base = starts * cost(fixed[0], max_evaluations) / max(1, min(workers, starts))
+    ranking = sum(cost(h, screen) for h in fixed[1:]) / max(1, min(workers, len(fixed) - 1))
     worst = max(fixed, key=lambda h: cost(h, 1))
-    refine = starts * cost(worst, max_evaluations)
+    refine = cost(worst, max(1, max_evaluations // 2))
     analysis = steps[worst.name] * 7 * _SECONDS[worst.integrator][1]
-    seconds = (screening + refine) / max(1, min(workers, len(fixed))) + analysis
+    seconds = base + ranking + refine + analysis
     runs = len(fixed) * screen + starts * max_evaluations + 2
     hyps = f"{len(fixed)} hypothes{'is' if len(fixed) == 1 else 'es'}"
     check_runs(runs, field="--hypotheses, --starts, --max-evaluations",
@@ -288,6 +356,60 @@ def _check_budget(ps: ParameterSet, panels: Panels, fixed, *, starts: int, scree
     check_seconds(seconds, field="--hypotheses, --starts, --max-evaluations",
                   detail=f"{hyps}, the finest step "
                          f"{min(h.dt for h in fixed):g} s, {len(ps)} parameters")
+
+
+#: The fitted run "depends on its step" when halving the step raises the mean square ratio
+#: by more than this factor.
+STEP_SENSITIVE = 1.5
+
+
+def _rests_on_step(scenario: Scenario, ps: ParameterSet, sol: Solution) -> bool:
+    """Whether the fit ``sol`` rests on the integration error of its hypothesis' step: its
+    mean square ratio grows by more than :data:`STEP_SENSITIVE` at half the step."""
+    s = sol.hypothesis.apply(ps.apply(scenario, sol.theta))
+    cmp, _, _ = _simulate_ratios(s.with_simulation(dt=s.simulation.dt / 2))
+    if cmp is None:
+        return True
+    return not mean_square_ratio(_ratios(cmp)) <= STEP_SENSITIVE * sol.mean_square_ratio
+
+
+def _step_check(fitted: Scenario, after_cmp, before_tr, after_tr) -> dict:
+    """The fitted constants re-simulated at half the step, and the peak voltages.
+
+    A fit of a fixed-step hypothesis may rest on that step's integration error (a fast
+    transient the step does not resolve); this says whether it does.
+    """
+    out: dict = {"dt": fitted.simulation.dt, "integrator": fitted.simulation.integrator}
+    for key, tr in (("max_u_stated", before_tr), ("max_u_fitted", after_tr)):
+        out[key] = float(np.nanmax(np.abs(tr.u))) if tr is not None else math.nan
+    if after_cmp is None or fitted.simulation.integrator not in ("rk4", "euler"):
+        return out
+    half = fitted.with_simulation(dt=fitted.simulation.dt / 2)
+    cmp, note, tr = _simulate_ratios(half)
+    msr = mean_square_ratio(_ratios(after_cmp))
+    out.update(dt_half=half.simulation.dt, msr=msr,
+               msr_half=mean_square_ratio(_ratios(cmp)) if cmp is not None else math.inf,
+               max_u_half=float(np.nanmax(np.abs(tr.u))) if tr is not None else math.nan,
+               note_half=note)
+    out["step_sensitive"] = bool(not out["msr_half"] <= STEP_SENSITIVE * msr)
+    return out
+
+
+def _starts(pb: Problem, rng, n: int) -> list:
+    """The stated point and ``n − 1`` random ones: the stated point moved by a normal step of
+    half a scale per parameter (clipped to the box), halved until the run does not diverge
+    (at most 6 times; a start that still diverges is kept, the fit then says so)."""
+    ps = pb.parameters
+    out = [ps.stated]
+    for _ in range(n - 1):
+        step = 0.5 * rng.normal(size=len(ps)) * ps.scale
+        for _ in range(6):
+            theta = np.clip(ps.stated + step, ps.lower, ps.upper)
+            if pb.evaluate(theta, jacobian=False).finite:
+                break
+            step = step / 2
+        out.append(theta)
+    return out
 
 
 def _fitted_scenario(scenario: Scenario, ps: ParameterSet, best: Solution) -> Scenario:
@@ -306,6 +428,10 @@ def _fitted_scenario(scenario: Scenario, ps: ParameterSet, best: Solution) -> Sc
                                   f"z(0), ia(0), ahat(0) and the figure time offset; see the "
                                   f"fit report for intervals and what is not determined",
                                   *scenario.assumptions))
+
+
+#: Largest relative change a "releasing X would remove it" suggestion may ask for.
+MAX_RELEASE_CHANGE = 0.5
 
 
 def _release_scores(scenario, best: Solution, release, panels: Panels, until) -> dict:
@@ -328,10 +454,12 @@ def _release_scores(scenario, best: Solution, release, panels: Panels, until) ->
             cc = float(c @ c)
             if cc == 0:
                 continue
-            beta = -float(c @ r) / cc
+            par = ps_all.parameters[j]
+            # the linearized best step, within ±MAX_RELEASE_CHANGE of the printed value
+            limit = MAX_RELEASE_CHANGE * abs(par.stated)
+            beta = float(np.clip(-float(c @ r) / cc, -limit, limit))
             after = float(np.sqrt(max((r + beta * c) @ (r + beta * c), 0.0)))
             if after < best_row[2]:
-                par = ps_all.parameters[j]
                 best_row = (par.name, beta / par.stated if par.stated else math.nan, after)
         out[name] = best_row if best_row[2] <= 0.9 * base else ("", math.nan, base)
     return out
@@ -340,7 +468,7 @@ def _release_scores(scenario, best: Solution, release, panels: Panels, until) ->
 def _verdicts(pb: Problem, theta, before, after, scores, panels: Panels) -> list[PanelVerdict]:
     x0, q, _, _, offset = pb.parameters.rollout_inputs(theta, pb.h)
     run = pb.model.run(x0, q, pb.tau, h=pb.h, sample_times=panels.sample_times + offset,
-                       horizon=pb.path_horizon)
+                       horizon=pb.path_horizon, fine=pb.fine)
     b = _ratios(before) if before is not None else {}
     a = _ratios(after) if after is not None else {}
     out = []

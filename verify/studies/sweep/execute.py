@@ -25,7 +25,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import os
 import re
 import sys
 import time
@@ -35,10 +34,10 @@ from typing import Any, Iterator, Sequence
 
 import numpy as np
 
-from ....design.compile import process_alive
 from ....design.scenario import BATCH_INTEGRATORS, Scenario
 from ...sim.budget import check_study, check_window
 from ...sim.metrics import METRICS, MetricOptions
+from ...sim.workers import process_pool, start_method
 from .plots import plot_sweep
 from .spec import (
     DaskMissingError,
@@ -282,33 +281,10 @@ def evaluate_block(base: dict, options: Sequence[float], tasks: Sequence[tuple])
     return _evaluator(base)(list(tasks), MetricOptions(t0=t0, band=band, max_abs=max_abs))
 
 
-def _watch_parent(parent: int, interval: float = 0.5) -> None:
-    """Exit this worker process when the sweep's process is gone (e.g. it was killed)."""
-    ppid = os.getppid()
-    while True:
-        time.sleep(interval)
-        if os.getppid() != ppid or not process_alive(parent):
-            os._exit(1)
-
-
-def _init_worker(base: dict, parent: int) -> None:
-    """Process-pool initializer: ignore Ctrl-C (the sweep handles it), watch the sweep's
-    process, build the compiled runner (or inherit it, when forked)."""
-    import signal
-    import threading
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
-                     name="dsclab-sweep-watchdog").start()
-    _evaluator(base)
-
-
 def _start_method() -> str:
     """``fork`` on Linux when this process runs no other thread (the workers inherit the
     loaded runner and ``__main__`` is not imported again), else ``spawn``."""
-    import threading
-    if sys.platform.startswith("linux") and threading.active_count() == 1:
-        return "fork"
-    return "spawn"
+    return start_method()
 
 
 def _local_blocks(base: Scenario, options: MetricOptions, blocks: list[list[tuple]],
@@ -320,13 +296,13 @@ def _local_blocks(base: Scenario, options: MetricOptions, blocks: list[list[tupl
         for b in blocks:
             yield ev(b, options)
         return
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, wait
     base_dict = base.to_dict()
     _evaluator(base)   # compile (or find in the cache) once, before the workers load it
-    ctx = multiprocessing.get_context(_start_method())
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(blocks)), mp_context=ctx,
-                               initializer=_init_worker, initargs=(base_dict, os.getpid()))
+    # the workers ignore Ctrl-C (the sweep handles it), exit with the sweep's process, and
+    # build the compiled runner (or inherit it, when forked)
+    pool = process_pool(min(workers, len(blocks)), method=_start_method(),
+                        initializer=_evaluator, initargs=(base_dict,))
     try:
         pending = iter(blocks)
         running = {pool.submit(evaluate_block, base_dict, opts, b)
