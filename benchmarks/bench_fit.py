@@ -2,7 +2,7 @@
 """Benchmark: the exact Jacobian of ``dsclab fit`` against central finite differences.
 
 On the paper scenario (60 s, RK4 at 1 ms with the disturbance: the stated step), for
-the 15 default free parameters of the fit, at the stated constants:
+the 15 default free parameters of the fit, at the stated constants (time offset 0.3 ms):
 
 - the exact Jacobian of the ~1 200 weighted residuals: forward sensitivities
   integrated with the state (two passes of 8 directions through the compiled step);
@@ -51,6 +51,9 @@ def main(argv=None) -> int:
     ps = ParameterSet.for_scenario(s)
     pb = Problem(s, Hypothesis("rk4-1ms-noise", "rk4", 0.001, True), ps, Panels.paper())
     th = ps.stated.copy()
+    # off the 1 ms grid: at a grid point the sample's time derivative has a kink (the
+    # interpolation is linear between steps), and a central difference straddles it
+    th[ps.offset_column] = 3e-4
     k = [0]
 
     def fresh():                       # a new θ each call: the problem caches the last one

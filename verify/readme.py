@@ -379,6 +379,16 @@ def _fit(out: Path) -> str:
             "Every fitted constant is determined by the figures.")
     if info.get("converged") is False:
         tail += " The fit did not converge: this is the best point it found."
+    sc = info.get("step_check") or {}
+    if sc.get("msr_half") is not None:
+        tail += (f" At half its step ({sc.get('integrator')}, {_g(sc.get('dt_half'))} s) the "
+                 f"same constants give a mean square ratio of {_g(sc['msr_half'])} instead of "
+                 f"{_g(sc.get('msr'))}: the fit "
+                 + ("**rests on the integration error of its step**" if sc.get("step_sensitive")
+                    else "does not depend on its step")
+                 + f"; peak |u| {_g(sc.get('max_u_stated'))} V stated, "
+                 f"{_g(sc.get('max_u_fitted'))} V fitted ({_g(sc.get('max_u_half'))} V at half "
+                 "the step).")
     return "\n\n".join([text, "\n".join(rows), "\n".join(est), tail])
 
 

@@ -11,15 +11,14 @@ on every field); ``--hypotheses FILE`` reads the same format::
     dt = 0.001
     disturbance = false
     hold = 0.001                # only read with disturbance = true
-    fine_start = 1e-5           # optional: this step over the first 0.1 s (rk4 only)
 
 Examples
 --------
 >>> hs = default_hypotheses()
 >>> hs[0].name, hs[0].integrator, hs[0].dt, hs[0].disturbance
-('rk4-1ms-noise', 'rk4', 0.001, True)
+('rk4-0.5ms-noise', 'rk4', 0.0005, True)
 >>> from dsclab.design.scenario import Scenario
->>> s = hs[3].apply(Scenario.load('paper'))
+>>> s = next(h for h in hs if h.name == 'euler-1ms-clean').apply(Scenario.load('paper'))
 >>> s.simulation.integrator, s.disturbance.active
 ('euler', False)
 """
@@ -67,10 +66,6 @@ class Hypothesis:
         Seconds each noise draw is held (read with ``disturbance``).
     description : str
         Free text (shown escaped).
-    fine_start : float
-        0, or a smaller step (s) for the first 0.1 s: the start transient is then
-        integrated to convergence, and the hypothesis stands for the exact solution
-        (the simulator re-runs it with its adaptive integrator).
     """
 
     name: str
@@ -79,7 +74,6 @@ class Hypothesis:
     disturbance: bool
     hold: float = 0.001
     description: str = ""
-    fine_start: float = 0.0
 
     def __post_init__(self):
         where = f"hypothesis {self.name!r}" if isinstance(self.name, str) else "hypothesis"
@@ -101,13 +95,6 @@ class Hypothesis:
         steps = 0.1 / self.dt
         if abs(steps - round(steps)) > 1e-6 * steps:
             raise ScenarioError(f"{where}.dt", "a step that divides 0.1 s", self.dt)
-        fs = self.fine_start
-        if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not math.isfinite(fs) \
-                or fs < 0 or (fs > 0 and (fs >= self.dt or abs(0.1 / fs - round(0.1 / fs))
-                                          > 1e-6 * (0.1 / fs) or self.integrator != "rk4")):
-            raise ScenarioError(f"{where}.fine_start", "0, or an rk4 step below dt that "
-                                "divides 0.1 s", fs)
-        object.__setattr__(self, "fine_start", float(fs))
         if not isinstance(self.disturbance, bool):
             raise ScenarioError(f"{where}.disturbance", "true or false", self.disturbance)
         if not isinstance(self.description, str) or len(self.description) > 200:
@@ -120,10 +107,8 @@ class Hypothesis:
         return self.integrator != "adaptive"
 
     def apply(self, scenario: Scenario) -> Scenario:
-        """``scenario`` simulated under this hypothesis (a ``fine_start`` one by the
-        adaptive integrator: both are the exact solution to plotting accuracy)."""
-        integrator = "adaptive" if self.fine_start > 0 else self.integrator
-        s = scenario.with_simulation(integrator=integrator, dt=self.dt)
+        """``scenario`` simulated under this hypothesis."""
+        s = scenario.with_simulation(integrator=self.integrator, dt=self.dt)
         s = s.with_noise(self.disturbance)
         if self.disturbance:
             s = s.replace(disturbance=dataclasses.replace(s.disturbance, hold=self.hold))
@@ -168,7 +153,7 @@ def load_hypotheses(path: str | Path) -> list[Hypothesis]:
             raise ScenarioError(f"hypothesis[{i}]", "a table", item)
         check_table(f"hypothesis[{i}]", item, {"name": True, "integrator": True, "dt": True,
                                                "disturbance": True, "hold": False,
-                                               "description": False, "fine_start": False})
+                                               "description": False})
         h = Hypothesis(**item)
         if any(o.name == h.name for o in out):
             raise ScenarioError(f"hypothesis[{i}].name", "a name not used before", h.name)

@@ -203,7 +203,7 @@ class SampledModel:
         return cache[name]
 
     def run(self, x0, q, tau, *, h: float, sample_times, horizon: float, Qx=None, Qq=None,
-            offset_column: int | None = None, fine=None) -> SampledRun:
+            offset_column: int | None = None) -> SampledRun:
         """Integrate from X(0) = ``x0`` and sample.
 
         A sample at a time s between grid points t_m ≤ s < t_m+1 is the linear
@@ -229,10 +229,6 @@ class SampledModel:
             ∂X(0)/∂θ and ∂q/∂θ; with them, the sensitivities are returned.
         offset_column : int, optional
             The θ column that shifts every sample time by +1 (a time offset).
-        fine : (step, tau_fine), optional
-            Integrate the first :data:`PATH_EVERY` seconds with this smaller step (its
-            disturbance ``tau_fine``, 2 × steps), then continue on the ``h`` grid: a start
-            transient the grid step does not resolve is integrated to convergence.
         """
         q = np.asarray(q, float)
         sample_times = np.asarray(sample_times, float)
@@ -246,17 +242,6 @@ class SampledModel:
         grid = sorted({*m.tolist(), *(m + 1).tolist()})
         slot = {g: i for i, g in enumerate(grid)}
         events = sorted({*(range(0, (n_path - 1) * P + 1, P)), *grid})
-        k_start = 0
-        if fine is not None:
-            f_step, tau_f = fine
-            n_fine = int(round(PATH_EVERY / f_step))
-            tau_fT = np.ascontiguousarray(np.asarray(tau_f, float).T)
-            qf = q.copy()
-            qf[-1] = f_step
-            k_start = P
-            if min(grid) < P:
-                raise ValueError("a sample falls inside the fine start (before "
-                                 f"{PATH_EVERY:g} s)")
         if tau.shape[1] < max(events):
             raise ValueError(f"tau: {tau.shape[1]} columns, the run needs {max(events)}")
         tauT = np.ascontiguousarray(np.asarray(tau, float).T)
@@ -278,16 +263,7 @@ class SampledModel:
                 Qb[:, :nb] = Qq[:, b0:b0 + nb]
                 z, Qv = np.r_[x0, 0.0, S0.ravel(order="F")], Qb.ravel(order="F")
             k = 0
-            if fine is not None:
-                xy[:, 0] = z[:2]
-                if b0 is not None:
-                    dxy[:, 0, b0:b0 + nb] = z[_NA:].reshape(_NA, DIRECTIONS, order="F")[:2, :nb]
-                z = self._advance(z, qf, Qv, tau_fT, 0, n_fine, b0 is not None)
-                z[N_X] = PATH_EVERY        # the time on the h grid, exactly
-                k = k_start
             for ev in events:
-                if ev < k_start:
-                    continue
                 z = self._advance(z, q, Qv, tauT, k, ev - k, b0 is not None)
                 k = ev
                 if not np.all(np.isfinite(z[:_NA])):

@@ -412,6 +412,10 @@ def _starts(pb: Problem, rng, n: int) -> list:
     return out
 
 
+#: Stated assumptions that name a fitted constant (dropped from the fitted scenario's list).
+_FITTED_WORDS = ("delta1", "delta2", "z(0)", "ia(0)", "ahat(0)", "x2f(0)", "x3f(0)")
+
+
 def _fitted_scenario(scenario: Scenario, ps: ParameterSet, best: Solution) -> Scenario:
     """The stated scenario with the fitted constants, under the best hypothesis."""
     s = best.hypothesis.apply(ps.apply(scenario, best.theta))
@@ -427,7 +431,8 @@ def _fitted_scenario(scenario: Scenario, ps: ParameterSet, best: Solution) -> Sc
                                   f"{best.hypothesis.name}): delta1, delta2, x2f(0), x3f(0), "
                                   f"z(0), ia(0), ahat(0) and the figure time offset; see the "
                                   f"fit report for intervals and what is not determined",
-                                  *scenario.assumptions))
+                                  *(a for a in scenario.assumptions
+                                    if not any(k in a for k in _FITTED_WORDS))))
 
 
 #: Largest relative change a "releasing X would remove it" suggestion may ask for.
@@ -468,7 +473,7 @@ def _release_scores(scenario, best: Solution, release, panels: Panels, until) ->
 def _verdicts(pb: Problem, theta, before, after, scores, panels: Panels) -> list[PanelVerdict]:
     x0, q, _, _, offset = pb.parameters.rollout_inputs(theta, pb.h)
     run = pb.model.run(x0, q, pb.tau, h=pb.h, sample_times=panels.sample_times + offset,
-                       horizon=pb.path_horizon, fine=pb.fine)
+                       horizon=pb.path_horizon)
     b = _ratios(before) if before is not None else {}
     a = _ratios(after) if after is not None else {}
     out = []

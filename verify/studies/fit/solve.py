@@ -65,16 +65,11 @@ class Problem:
         self.h = hypothesis.dt
         self.model = SampledModel.build(self.scenario.reference, self.scenario.controller,
                                         method=hypothesis.integrator)
-        self.method = hypothesis.integrator
         horizon = float(panels.sample_times[-1]) + OFFSET_BOUND
         self.path_horizon = min(float(scenario.simulation.duration), horizon)
         n = int(math.ceil(horizon / self.h)) + 2
         self.tau = self.scenario.disturbance.sample(np.arange(n + 1) * self.h)
-        self.fine = None
-        if hypothesis.fine_start > 0:
-            nf = int(round(0.1 / hypothesis.fine_start))
-            self.fine = (hypothesis.fine_start,
-                         self.scenario.disturbance.sample(np.arange(nf) * hypothesis.fine_start))
+
         self.evaluations = 0
         self.jacobians = 0
         self._cache: dict = {}
@@ -90,7 +85,7 @@ class Problem:
                              sample_times=self.panels.sample_times + offset,
                              horizon=self.path_horizon, Qx=Qx if jacobian else None,
                              Qq=Qq if jacobian else None,
-                             offset_column=self.parameters.offset_column, fine=self.fine)
+                             offset_column=self.parameters.offset_column)
         prior = self.parameters.prior_rows(theta)
         res = self.panels.residuals(run, prior=prior if prior[0].size else None)
         if jacobian:
