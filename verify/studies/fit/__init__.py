@@ -9,8 +9,9 @@ The modules, in the order the fit uses them:
   forward sensitivities of the simulator's own step;
 - :mod:`.residuals`: every digitized panel weighted by its reading uncertainty;
 - :mod:`.solve`: one trust-region Levenberg–Marquardt fit with that Jacobian;
-- :mod:`.search`: screen the hypotheses, refine the best from several starts,
-  analyse, re-simulate with ``dsclab simulate``'s definitions;
+- :mod:`.search`: fit the base hypothesis from several starts, the others from its
+  optimum, choose one that does not rest on its step, analyse, re-simulate with
+  ``dsclab simulate``'s definitions;
 - :mod:`.analysis`, :mod:`.result`, :mod:`.figures`: intervals, identifiability,
   verdicts, the report and the overlays.
 

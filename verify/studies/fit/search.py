@@ -195,13 +195,18 @@ def fit(scenario: Scenario, *, release: Mapping[str, float] | None = None,
     hypotheses
         Default :func:`~dsclab.verify.studies.fit.hypotheses.default_hypotheses`.
     starts
-        Starts of the refinement (≥ 1); ``seed`` seeds the random ones.
-    screen, max_evaluations
-        Residual evaluations per screening fit and per refinement start.
+        Starts of the base fit (≥ 1): the stated constants and ``starts − 1`` random
+        points near them (:func:`_starts`, seeded by ``seed``).
+    screen
+        Residual evaluations of each other hypothesis' fit from the base optimum.
+    max_evaluations
+        Residual evaluations per start of the base fit (half of it to refine another
+        hypothesis that ranks first).
     workers
         Processes (≥ 1).
     until
-        Compare only the digitized points up to this time (s); default all.
+        Compare only the digitized points up to this time (s); default all of them, or
+        those inside the scenario's run when it is shorter than 60 s.
     progress
         A progress bar on stderr.
 
