@@ -449,6 +449,11 @@ def paper_fit_step(ctx: PaperContext) -> None:
              *table, f"undetermined by the figures: {undetermined}"]
     if info.get("converged") is False:
         lines.append("the shipped fit did not converge: it is the best point dsclab fit found")
+    sc = info.get("step_check") or {}
+    if sc.get("step_sensitive"):
+        lines.append(f"the shipped fit rests on the integration error of its step: at half the "
+                     f"step ({sc.get('dt_half')} s) the same constants give a mean square "
+                     f"ratio of {sc.get('msr_half'):.4g} instead of {sc.get('msr'):.4g}")
     if ctx.scenario.name == fitted_scen.name:
         lines.insert(1, f"(the job's scenario is {fitted_scen.name} itself: both columns are "
                         "inferred runs)")

@@ -119,6 +119,17 @@ def caveats(info: dict) -> Note:
                      + md_text(str(info.get("message", ""))) + ").")
     if info.get("after_note"):
         parts.append(md_text(str(info["after_note"])))
+    sc = info.get("step_check") or {}
+    if sc.get("msr_half") is not None:
+        parts.append(
+            f"At half its step ({md_text(str(sc.get('integrator')))}, "
+            f"{md_text(_g(sc.get('dt_half')))} s) the same constants give a mean square ratio "
+            f"of {md_text(_g(sc['msr_half']))} instead of {md_text(_g(sc.get('msr')))}: "
+            + ("**the fit rests on the integration error of its step** (a start transient "
+               f"the step does not resolve: peak |u| {md_text(_g(sc.get('max_u_fitted')))} V, "
+               f"{md_text(_g(sc.get('max_u_half')))} V at half the step, "
+               f"{md_text(_g(sc.get('max_u_stated')))} V with the stated constants)."
+               if sc.get("step_sensitive") else "the fit does not depend on its step."))
     return Note(" ".join(parts))
 
 

@@ -122,3 +122,16 @@ def test_a_missing_number_is_a_dash(bad):
     info["estimates"][0]["value"] = bad
     row = fs.inferred_table(info).text.splitlines()[1]
     assert " - " in row
+
+
+@pytest.mark.parametrize("sensitive, phrase", [(True, "rests on the integration error"),
+                                               (False, "does not depend on its step")])
+def test_caveats_say_whether_the_fit_rests_on_its_step(sensitive, phrase):
+    from dsclab.verify.report.fit_section import caveats
+    info = {"converged": True, "step_check": {
+        "integrator": "rk4", "dt": 5e-4, "dt_half": 2.5e-4, "msr": 92.5,
+        "msr_half": 942.0 if sensitive else 93.0, "step_sensitive": sensitive,
+        "max_u_stated": 26.3, "max_u_fitted": 658.0, "max_u_half": 372.0}}
+    text = caveats(info).markdown
+    assert phrase in text
+    assert ("942" in text) == sensitive
