@@ -35,13 +35,15 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "uncertainty, over delta1, delta2, x2f(0), x3f(0), z(0), ia(0), ahat(0) and "
                     "a time offset (and any --release'd printed constant, with a prior), by "
                     "trust-region Levenberg-Marquardt with the exact Jacobian (forward "
-                    "sensitivities through the compiled rollout).  Every hypothesis of how the "
-                    "paper's run was integrated and disturbed is fitted briefly and ranked; the "
-                    "best is refined from several starts.  The stated and the fitted scenario "
-                    "are then re-simulated by dsclab simulate and compared as dsclab paper "
-                    "does.  Writes DIR/paper-fitted.toml, fit.txt, fit.json, fit_fig2.png, "
-                    "fit_fig3.png.  Exit 1 when the refinement did not converge (the best "
-                    "point is still written).")
+                    "sensitivities through the compiled rollout).  The first hypothesis of how "
+                    "the paper's run was integrated and disturbed (the base) is fitted from "
+                    "several starts, every other one from its optimum, and they are ranked; "
+                    "one that beats the base only through the integration error of its step "
+                    "(worse at half the step) is not chosen.  The stated and the fitted "
+                    "scenario are then re-simulated by dsclab simulate and compared as dsclab "
+                    "paper does, and the fitted one at half its step too.  Writes "
+                    "DIR/paper-fitted.toml, fit.txt, fit.json, fit_fig2.png, fit_fig3.png.  "
+                    "Exit 1 when the fit did not converge (the best point is still written).")
     add_scenario_option(p)
     p.add_argument("--release", action="append", default=[], metavar="NAME[=PRIOR]",
                    help="also fit this printed physical parameter or gain, with a Gaussian "
