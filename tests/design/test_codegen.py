@@ -319,11 +319,14 @@ def test_harness_without_filter_fields_keeps_the_init_function_state():
 def test_harness_of_the_shipped_fitted_scenario_agrees_with_simulate(tmp_path):
     """`dsclab codegen --scenario paper-fitted --harness` and `dsclab simulate --scenario
     paper-fitted --noise off --integrator rk4 --discretization rk4`: ≤ 1e-9 over the run,
-    whatever initial fields (x2f, x3f, z, ia, â) the fit wrote."""
+    whatever initial fields (x2f, x3f, z, ia, â) the fit wrote.  The fitted constants make
+    the first 25 ms a violent transient (hundreds of volts) that the sampled-data controller
+    at the fit's own 0.5 ms step does not survive, so the harness runs at 0.25 ms, over
+    the first 2 s (where the initial fields matter)."""
     from dsclab.verify import simulate
     from dsclab.verify.sim.cbuild import build, run_harness
-    s = Scenario.load("paper-fitted").with_noise(False).with_simulation(integrator="rk4",
-                                                                        discretization="rk4")
+    s = Scenario.load("paper-fitted").with_noise(False).with_simulation(
+        integrator="rk4", discretization="rk4", dt=2.5e-4, duration=2.0)
     write(render(s, harness=True), tmp_path)
     c = run_harness(build(tmp_path))
     tr = simulate(s)
