@@ -21,7 +21,7 @@ def _paper_text():
     (["simulate", "--dt", "nan"], "--dt"),
     (["simulate", "--duration", "0"], "--duration"),
     (["simulate", "--seed", "-3"], "--seed"),
-    (["simulate", "--integrator", "euler"], "--integrator"),
+    (["simulate", "--integrator", "ode45"], "--integrator"),
     (["simulate", "--noise", "maybe"], "--noise"),
     (["simulate", "--bogus"], "--bogus"),
     (["simulate", "--scenario", "no-such-file.toml"], "no-such-file.toml"),
@@ -46,7 +46,7 @@ def test_bad_cli_input_is_one_line_exit_2(argv, needle, capsys):
     (("la1 = 0.048", "la1 = -0.048"), "physical.la1"),
     (("k2 = 3.0", "k2 = nan"), "gains.k2"),
     (("k1 = 3.0", 'k1 = "three"'), "gains.k1"),
-    (('integrator = "auto"', 'integrator = "euler"'), "simulation.integrator"),
+    (('integrator = "auto"', 'integrator = "ode45"'), "simulation.integrator"),
 ])
 def test_bad_scenario_file_is_one_line_exit_2(tmp_path, edit, field, capsys):
     text = _paper_text()
