@@ -283,24 +283,6 @@ def _unpack_error(packed: tuple) -> BaseException:
     return exc
 
 
-def _watch_parent(parent: int) -> None:
-    """Exit this worker when the main job's process is gone (no orphans after a kill)."""
-    from ..design.compile import process_alive
-    while True:
-        time.sleep(1.0)
-        if os.getppid() != parent and not process_alive(parent):
-            os._exit(1)
-
-
-def _init_worker(parent: int) -> None:
-    """Worker initializer: Ctrl-C is the main job's to handle; watch the main job's process."""
-    import signal
-    import threading
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
-                     name="dsclab-paper-watchdog").start()
-
-
 def _run_step(name: str, scenario: Scenario, out: Path, progress: bool,
               runs: dict[str, RunResult]) -> _StepOutput:
     """Run the step ``name`` in a fresh context (with the simulate step's ``runs``)."""
@@ -318,23 +300,20 @@ def _run_step(name: str, scenario: Scenario, out: Path, progress: bool,
 
 def _start_method() -> str:
     """``fork`` on Linux when this process runs no other thread, else ``spawn``."""
-    import sys
-    import threading
-    if sys.platform.startswith("linux") and threading.active_count() == 1:
-        return "fork"
-    return "spawn"
+    from .sim.workers import start_method
+    return start_method()
 
 
 def _run_parallel(ctx: PaperContext, jobs: int) -> dict[str, _StepOutput]:
     """Every step, ``jobs`` at a time in worker processes (the report in this one), as soon
     as what it needs is done; the outputs by step name."""
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    from .sim.workers import process_pool
     order = [n for wave in schedule() for n in wave]
     outputs: dict[str, _StepOutput] = {}
-    pool = ProcessPoolExecutor(max_workers=jobs,
-                               mp_context=multiprocessing.get_context(_start_method()),
-                               initializer=_init_worker, initargs=(os.getpid(),))
+    # the workers ignore Ctrl-C (the main job handles it) and exit with the main job
+    pool = process_pool(jobs, method=_start_method())
     running: dict = {}
     try:
         while len(outputs) < len(order):

@@ -37,7 +37,8 @@ from ...design.scenario import Scenario
 from ..sim.trace import Trace
 
 __all__ = ["PaperCurves", "PanelDiff", "Comparison", "paper_curves", "compare",
-           "compares_with_paper", "UNCERTAINTY", "DATA_DIR", "FLAG_RATIO", "PAPER_HORIZON"]
+           "compares_with_paper", "nearest_on_polyline", "UNCERTAINTY", "DATA_DIR",
+           "FLAG_RATIO", "PAPER_HORIZON"]
 
 #: Folder of the shipped CSV files and their README.
 DATA_DIR = Path(__file__).parent / "data"
@@ -376,15 +377,32 @@ def _panel_diff(panel: str, t: np.ndarray, sim: np.ndarray, paper: np.ndarray) -
                      uncertainty=UNCERTAINTY[panel], sim_rms=float(np.sqrt(np.mean(sim**2))))
 
 
-def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
-    """Distance from each column of ``points`` (2, M) to the polyline ``line`` (2, N)."""
+def nearest_on_polyline(points: np.ndarray, line: np.ndarray):
+    """For each column of ``points`` (2, M): its distance to the polyline ``line`` (2, N), the
+    index k of the nearest segment and the position s ∈ [0, 1] of the nearest point on it.
+
+    Examples
+    --------
+    >>> d, k, s = nearest_on_polyline(np.array([[0.5], [1.0]]), np.array([[0.0, 1.0], [0.0, 0.0]]))
+    >>> float(d[0]), int(k[0]), float(s[0])
+    (1.0, 0, 0.5)
+    """
     a, seg = line[:, :-1], np.diff(line, axis=1)
     len2 = np.maximum(np.sum(seg**2, axis=0), np.finfo(float).tiny)
-    out = np.empty(points.shape[1])
+    dist = np.empty(points.shape[1])
+    index = np.empty(points.shape[1], dtype=np.int64)
+    where = np.empty(points.shape[1])
     for i, p in enumerate(points.T):
         s = np.clip(np.sum((p[:, None] - a) * seg, axis=0) / len2, 0.0, 1.0)
-        out[i] = np.sqrt(np.min(np.sum((a + s * seg - p[:, None])**2, axis=0)))
-    return out
+        d2 = np.sum((a + s * seg - p[:, None])**2, axis=0)
+        k = int(np.argmin(d2))
+        dist[i], index[i], where[i] = np.sqrt(d2[k]), k, s[k]
+    return dist, index, where
+
+
+def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Distance from each column of ``points`` (2, M) to the polyline ``line`` (2, N)."""
+    return nearest_on_polyline(points, line)[0]
 
 
 def _path_diff(trace: Trace, curves: PaperCurves) -> PanelDiff:

@@ -196,3 +196,21 @@ def test_small_fit_does_not_claim_convergence_within_a_budget_of_one(paper):
             max_evaluations=1, starts=1, workers=1)
     assert not r.converged and "did NOT converge" in r.summary_line()
 
+
+
+def test_a_fit_that_rests_on_its_step_is_flagged(paper):
+    """_rests_on_step re-simulates at half the step: a fit whose own figure is what half the
+    step gives passes; one that claims 10x better than that is flagged."""
+    import dataclasses as dc
+
+    from dsclab.verify.studies.fit.search import (STEP_SENSITIVE, _ratios, _rests_on_step,
+                                                  _simulate_ratios)
+    from dsclab.verify.studies.fit.solve import Solution
+    s = paper.with_simulation(duration=3.0)
+    ps = ParameterSet.for_scenario(s)
+    half = EULER_10MS.apply(s).with_simulation(dt=0.005)
+    real = _ratios(_simulate_ratios(half)[0])
+    sol = Solution(EULER_10MS, ps.stated, ps.stated, 0.0, 0.0, real, 0, 0, True, "", 0.0)
+    assert not _rests_on_step(s, ps, sol)
+    small = {k: v / math.sqrt(10 * STEP_SENSITIVE) for k, v in real.items()}
+    assert _rests_on_step(s, ps, dc.replace(sol, ratios=small))

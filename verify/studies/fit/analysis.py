@@ -24,7 +24,7 @@ uncertainty.  Otherwise the remaining residual d(t) is described by whichever
 single shape explains most of Σd²: an *offset* (d ≈ c), a *lag* (d ≈ λ·ẏ: the
 paper's curve is the simulation delayed by λ) or a *scale* (d ≈ (1 − 1/k)·y: the
 paper's curve is the simulation divided by k); and by the released parameter
-that would remove most of it in one linearized step (:func:`release_scores`).
+that would remove most of it in one linearized step (``search._release_scores``).
 
 Examples
 --------
@@ -43,9 +43,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..paper_data import FLAG_RATIO, UNCERTAINTY
+from ..paper_data import FLAG_RATIO
 from .parameters import ParameterSet
-from .residuals import PATH_UNCERTAINTY, Panels
+from .residuals import Panels
 
 __all__ = ["Estimate", "Identifiability", "PanelVerdict", "estimates", "shape_of",
            "RANK_RTOL", "DETERMINED_FRACTION", "Z95"]
@@ -280,8 +280,3 @@ class PanelVerdict:
             return None if isinstance(v, float) and not math.isfinite(v) else v
         return {k: clean(getattr(self, k)) for k in self.__dataclass_fields__} | \
             {"description": self.describe()}
-
-
-def uncertainty_of(panel: str) -> float:
-    """Reading uncertainty of ``panel`` (the path's is the (x, y) vector length)."""
-    return PATH_UNCERTAINTY if panel == "path" else UNCERTAINTY[panel]

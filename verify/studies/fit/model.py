@@ -153,14 +153,14 @@ class _Fast:
         for i, o in enumerate(self.outs):
             self.buf.set_res(i, memoryview(o))
         self._nnz = [f.nnz_in(i) for i in range(f.n_in())]
+        self._keep: dict = {}          # the buffer only points at the arrays: keep them alive
 
     def __call__(self, *args):
         for i, a in enumerate(args):
             a = np.ascontiguousarray(a, dtype=float)
             if a.size != self._nnz[i]:
                 raise ValueError(f"argument {i}: {a.size} numbers, expected {self._nnz[i]}")
-            self._keep = getattr(self, "_keep", {})
-            self._keep[i] = a            # the buffer only points at the array
+            self._keep[i] = a
             self.buf.set_arg(i, memoryview(a))
         self.eval()
         return self.outs

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..paper_data import UNCERTAINTY, PaperCurves, paper_curves
+from ..paper_data import UNCERTAINTY, PaperCurves, nearest_on_polyline, paper_curves
 from .model import SIGNALS, SampledRun
 
 __all__ = ["Panels", "Residuals", "mean_square_ratio", "PATH_UNCERTAINTY"]
@@ -166,19 +166,14 @@ def _path_residuals(points: np.ndarray, line: np.ndarray, dline):
     """
     keep = np.isfinite(line).all(axis=0)
     line = line[:, keep]
-    a, seg = line[:, :-1], np.diff(line, axis=1)
-    len2 = np.maximum(np.sum(seg ** 2, axis=0), np.finfo(float).tiny)
-    d = np.empty(points.shape[1])
-    J = None if dline is None else np.zeros((points.shape[1], dline.shape[2]))
-    if dline is not None:
-        dline = dline[:, keep, :]
+    d, k, s = nearest_on_polyline(points, line)
+    if dline is None:
+        return d, None
+    dline = dline[:, keep, :]
+    J = np.zeros((points.shape[1], dline.shape[2]))
     for i, p in enumerate(points.T):
-        s = np.clip(np.sum((p[:, None] - a) * seg, axis=0) / len2, 0.0, 1.0)
-        near = a + s * seg
-        d2 = np.sum((near - p[:, None]) ** 2, axis=0)
-        k = int(np.argmin(d2))
-        d[i] = np.sqrt(d2[k])
-        if J is not None and d[i] > 0:
-            n = (near[:, k] - p) / d[i]
-            J[i] = n @ ((1.0 - s[k]) * dline[:, k, :] + s[k] * dline[:, k + 1, :])
+        if d[i] > 0:
+            a, b = line[:, k[i]], line[:, k[i] + 1]
+            n = (a + s[i] * (b - a) - p) / d[i]
+            J[i] = n @ ((1.0 - s[i]) * dline[:, k[i], :] + s[i] * dline[:, k[i] + 1, :])
     return d, J

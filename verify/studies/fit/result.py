@@ -254,7 +254,8 @@ class FitResult:
         if corr:
             lines.append("strongest correlations: " + ", ".join(
                 f"{a}~{b} {c:+.3f}" for a, b, c in corr))
-        lines.append(f"refinement starts (seed {self.options.get('seed')}): " + "; ".join(
+        lines.append(f"starts of {self.refined[0].hypothesis.name} (seed "
+                     f"{self.options.get('seed')}): " + "; ".join(
             f"{s.start_cost:.4g} -> {s.cost:.4g} in {s.evaluations} evaluations"
             + ("" if s.converged else " (budget)") for s in self.refined))
         return "\n".join(lines)

@@ -59,9 +59,7 @@ from .residuals import Panels, mean_square_ratio
 from .result import FitResult, HypothesisRow
 from .solve import Problem, Solution, solve
 
-__all__ = ["fit", "FitInputError"]
-
-FitInputError = ScenarioError
+__all__ = ["fit"]
 
 
 def _solve_task(args) -> Solution:
@@ -142,9 +140,8 @@ def _map(tasks, workers: int, progress: _Progress):
     if workers <= 1 or len(tasks) <= 1:
         out = []
         for t in tasks:
-            sol = _solve_task((*t, None)) if progress.bar is None else \
-                _solve_serial(t, progress)
-            out.append(sol)
+            # the bar takes the costs directly (it has the queue's ``put``)
+            out.append(_solve_task((*t, progress if progress.bar is not None else None)))
         return out
     from concurrent.futures import wait
     q = progress.worker_queue()
@@ -155,13 +152,6 @@ def _map(tasks, workers: int, progress: _Progress):
             progress.drain()
         progress.drain()
         return [f.result() for f in futures]
-
-
-def _solve_serial(task, progress: _Progress) -> Solution:
-    """``_solve_task`` in this process, feeding the bar directly."""
-    class _Direct:
-        put = staticmethod(progress.put)
-    return _solve_task((*task, _Direct))
 
 
 def _simulate_ratios(scenario: Scenario):
