@@ -31,7 +31,10 @@ import numpy as np
 import tomli_w
 
 from .errors import ScenarioError
+from .limits import THEOREM_NOTE, ActuatorLimits
 from .params import Gains, PhysicalParams, check_number
+from .paths import reference_from_dict
+from .sampling import SAMPLING_FIELDS, SampledData
 from .schedule import Schedule
 from .toml_input import MAX_DEPTH, MAX_FILE_BYTES, read_toml
 from .toml_input import check_choice as _check_choice
@@ -211,8 +214,13 @@ class ControllerOptions:
     adaptation: str = "sigma"
     nu: tuple[float, float, float, float] = (0.001, 0.001, 0.001, 0.001)
     ahat_max: tuple[float, float, float, float] = (100.0, 100.0, 100.0, 100.0)
+    #: Sample time, sensors and delay of a sampled-data controller (:mod:`dsclab.design.sampling`).
+    sampled: SampledData = field(default_factory=SampledData)
 
     def __post_init__(self):
+        if not isinstance(self.sampled, SampledData):
+            raise ScenarioError("controller", "sampling options as a SampledData",
+                                type(self.sampled).__name__)
         _check_choice("controller.kind", self.kind, _CONTROLLER_KINDS)
         _check_choice("controller.adaptation", self.adaptation, _ADAPTATIONS)
         for name in ("nu", "ahat_max"):
@@ -223,12 +231,14 @@ class ControllerOptions:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "ControllerOptions":
-        _check_table("controller", data, {f.name: False for f in fields(cls)})
-        return cls(**data)
+        own = [f.name for f in fields(cls) if f.name != "sampled"]
+        _check_table("controller", data, {name: False for name in (*own, *SAMPLING_FIELDS)})
+        sampled = SampledData(**{k: v for k, v in data.items() if k in SAMPLING_FIELDS})
+        return cls(**{k: v for k, v in data.items() if k in own}, sampled=sampled)
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "adaptation": self.adaptation, "nu": list(self.nu),
-                "ahat_max": list(self.ahat_max)}
+                "ahat_max": list(self.ahat_max), **self.sampled.to_dict()}
 
 
 @dataclass(frozen=True)
@@ -341,6 +351,8 @@ class Scenario:
     controller: ControllerOptions = field(default_factory=ControllerOptions)
     description: str = ""
     assumptions: tuple[str, ...] = ()
+    #: Voltage and current limits of the drives (:mod:`dsclab.design.limits`); none by default.
+    actuator: ActuatorLimits = field(default_factory=ActuatorLimits)
     #: Time of the simulation minus the time of the paper's figures at the same point (s):
     #: the digitized curve at figure time t is compared with the simulation at
     #: t + figure_time_offset.  Used only when comparing with the digitized curves.
@@ -363,10 +375,48 @@ class Scenario:
         if dist.kind != "none" and not self.simulation.duration / dist.hold <= MAX_STEPS:
             raise ScenarioError("disturbance.hold", "a hold giving at most 2**53 noise draws "
                                 f"over the duration {self.simulation.duration:g} s", dist.hold)
+        self._check_reference_covers()
+        self._check_sampled()
         if self.controller.kind == "backstepping" and self.simulation.discretization != "continuous":
             raise ScenarioError("simulation.discretization",
                                 '"continuous" for controller.kind = "backstepping" (only the DSC '
                                 'controller has a sampled-data form)', self.simulation.discretization)
+
+    def _check_reference_covers(self) -> None:
+        """A reference that ends before the run does is refused unless it holds its last values."""
+        ref, duration = self.reference, self.simulation.duration
+        if not getattr(ref, "hold_last", False) and ref.end < duration * (1.0 - 1e-12):
+            raise ScenarioError("reference", f"a reference covering the duration {duration:g} s "
+                                f"(it ends at {ref.end:g} s)", detail="set reference.hold_last = "
+                                "true to hold its last values after the end, or extend it")
+
+    def _check_sampled(self) -> None:
+        """A sampled-data controller: a whole number of steps per sample, DSC only."""
+        sampled = self.controller.sampled
+        if not sampled.enabled:
+            return
+        ratio = sampled.sample_time / self.simulation.dt
+        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            raise ScenarioError("controller.sample_time", f"a whole multiple of simulation.dt = "
+                                f"{self.simulation.dt:g} s", sampled.sample_time)
+        if sampled.sample_time > self.simulation.duration:
+            raise ScenarioError("controller.sample_time", f"at most the duration "
+                                f"{self.simulation.duration:g} s", sampled.sample_time)
+        if self.controller.kind != "dsc":
+            raise ScenarioError("controller.sample_time", 'no value with controller.kind = '
+                                '"backstepping" (only the DSC controller has a sampled-data form)',
+                                sampled.sample_time)
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        """What the theory does not cover in this scenario (e.g. actuator limits).
+
+        Examples
+        --------
+        >>> Scenario.paper().notes
+        ()
+        """
+        return (THEOREM_NOTE,) if self.actuator.active else ()
 
     # -- construction -----------------------------------------------------------------
     @classmethod
@@ -375,7 +425,8 @@ class Scenario:
         _check_table("", data, {
             "name": True, "description": False, "assumptions": False, "physical": True,
             "gains": True, "reference": True, "initial": False, "disturbance": False,
-            "simulation": False, "controller": False, "figure_time_offset": False})
+            "simulation": False, "controller": False, "figure_time_offset": False,
+            "actuator": False})
         name = data["name"]
         if not isinstance(name, str) or not name:
             raise ScenarioError("name", "a non-empty string", name)
@@ -385,14 +436,16 @@ class Scenario:
         assumptions = data.get("assumptions", [])
         if not isinstance(assumptions, list) or not all(isinstance(a, str) for a in assumptions):
             raise ScenarioError("assumptions", "an array of strings", assumptions)
-        ref = _check_table("reference", data["reference"], {"segments": True})
+        reference, initial = reference_from_dict(data["reference"], data.get("initial"))
         return cls(
             name=name, description=desc, assumptions=tuple(assumptions),
             figure_time_offset=data.get("figure_time_offset", 0.0),
             physical=PhysicalParams.from_dict(data["physical"]),
             gains=Gains.from_dict(data["gains"]),
-            reference=Schedule.from_list(ref["segments"]),
-            initial=Initial.from_dict(data["initial"]) if "initial" in data else Initial(),
+            reference=reference,
+            initial=Initial.from_dict(initial) if initial is not None else Initial(),
+            actuator=(ActuatorLimits.from_dict(data["actuator"])
+                      if "actuator" in data else ActuatorLimits()),
             disturbance=(Disturbance.from_dict(data["disturbance"])
                          if "disturbance" in data else Disturbance()),
             simulation=(SimulationOptions.from_dict(data["simulation"])
@@ -443,8 +496,10 @@ class Scenario:
             "initial": self.initial.to_dict(), "disturbance": self.disturbance.to_dict(),
             "simulation": self.simulation.to_dict(),
             "controller": self.controller.to_dict(),
-            "reference": {"segments": self.reference.to_list()},
+            "reference": self.reference.to_dict(),
         })
+        if self.actuator.active:
+            out["actuator"] = self.actuator.to_dict()
         return out
 
     def to_toml(self, path: str | Path | None = None) -> str:

@@ -99,8 +99,13 @@ class Schedule:
     """
 
     segments: tuple[Segment, ...]
+    #: After the last segment: hold the last (v_r, ω_r) with v̇_r = 0 (true), or refuse a
+    #: run longer than the schedule (false, :class:`~dsclab.design.scenario.Scenario`).
+    hold_last: bool = False
 
     def __post_init__(self):
+        if not isinstance(self.hold_last, bool):
+            raise ScenarioError("reference.hold_last", "true or false", self.hold_last)
         if not self.segments:
             raise ScenarioError("reference.segments", "at least one segment")
         if self.segments[0].t_start != 0.0:
@@ -142,6 +147,19 @@ class Schedule:
     def to_list(self) -> list[dict[str, float]]:
         """The segments as plain tables (for TOML)."""
         return [{f.name: getattr(s, f.name) for f in fields(Segment)} for s in self.segments]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[reference]`` table (for TOML): the segments, and ``hold_last`` when set.
+
+        Examples
+        --------
+        >>> Schedule.from_list([{'t_start': 0, 't_end': 1, 'v_offset': 0.5}]).to_dict()['segments'][0]['t_end']
+        1.0
+        """
+        out: dict[str, Any] = {"segments": self.to_list()}
+        if self.hold_last:
+            out["hold_last"] = True
+        return out
 
     @property
     def end(self) -> float:
