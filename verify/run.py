@@ -104,8 +104,12 @@ def run_simulation(scenario: Scenario, out: str | Path, *, progress: bool = Fals
     files = {"trace": trace.save(out / "trace.npz"),
              "summary": write_json(out / "summary.json", summary)}
     if figures:
+        from .report.drive_figure import drive_figure
         from .report.figures import save_figures
         # the paper's digitized curves only when the scenario tracks the paper's reference
         files.update(save_figures(trace, out, scenario=scenario, other=other,
                                   other_label=other_label))
+        files["drive"] = out / "drive.png"
+        drive_figure(trace, u_max=scenario.actuator.u_max, i_max=scenario.actuator.i_max,
+                     t_settle=summary.get("t_settle", 20.0), path=files["drive"])
     return RunResult(trace, summary, files)

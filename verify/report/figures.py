@@ -314,6 +314,7 @@ def fig2(trace: Trace, *, paper="auto", scenario: Scenario | None = None,
            label="reference start")
     if curves is not None:
         a.plot(*curves.path, marker="o", color="C3", label="paper, digitized", **_MARK)
+    _waypoints(a, scenario)
     _other(a, trace, other, label, "path", ())
     a.set_aspect("equal", adjustable="datalim")   # a circle is round
     _decorate(a, "(a) trajectory", "x (m)", "y (m)", "best")
@@ -337,6 +338,16 @@ def fig2(trace: Trace, *, paper="auto", scenario: Scenario | None = None,
         _settle(ax, pending)
         _decorate(ax, title, "time t (s)", ylabel, loc)
     return _maybe_save(fig, path)
+
+
+def _waypoints(ax: Axes, scenario: Scenario | None) -> None:
+    """The waypoints a path reference was smoothed through (``reference.points``), if any."""
+    points = getattr(getattr(scenario, "reference", None), "points", None)
+    if points is None or not len(points):
+        return
+    xy = np.asarray(points, dtype=float).reshape(-1, 2).T
+    ax.plot(xy[0], xy[1], "D", color="k", ms=5, mfc="none", mew=1.0, zorder=6,
+            label="waypoints")
 
 
 def _two_curves(ax: Axes, trace: Trace, other: Trace | None, curves: PaperCurves | None, *,
