@@ -12,6 +12,10 @@ Files:
 
 ``dsc_controller.c/.h``
     ``dsc_controller_init`` (the controller state xc(0) of (16), (23)),
+    (with the scenario's ``[actuator] u_max``, the step and rhs clamp u to it
+    and, with ``freeze_adaptation``, hold â while clamped; the header says so
+    with the values; a current limit ``i_max`` is the drive's, modelled in
+    ``plant_rhs`` and not in the controller),
     ``dsc_controller_step`` (one sample period), ``dsc_controller_rhs``
     (continuous time) and ``dsc_controller_info`` (what the file was built
     with).  The header states the aliasing rule (checked here by
@@ -369,11 +373,11 @@ def render(scenario: Scenario, *, gains: str = "baked", real: str = "double",
     if scenario.controller.kind != "dsc":
         raise ScenarioError("controller.kind", '"dsc" (codegen writes the DSC controller)',
                             scenario.controller.kind)
-    options = scenario.controller
+    options, limits = scenario.controller, scenario.actuator
     fns = {"init": controller_init_function(gains=g, options=options),
            "step": controller_step_function(discretization=discretization, gains=g, h=h,
-                                            options=options),
-           "rhs": controller_rhs_function(gains=g, options=options),
+                                            options=options, limits=limits),
+           "rhs": controller_rhs_function(gains=g, options=options, limits=limits),
            "info": controller_info_function(discretization=discretization, gains=g, h=h)}
     stats = {"step": operation_count(fns["step"]), "init": operation_count(fns["init"]),
              "rhs": operation_count(fns["rhs"]),
@@ -388,8 +392,13 @@ def render(scenario: Scenario, *, gains: str = "baked", real: str = "double",
     sources = ["dsc_controller.c"]
     saved = {"dsc_controller_step": fns["step"], "dsc_controller_init": fns["init"]}
     if with_plant:
-        saved["plant_rhs"] = _one("plant_rhs", plant_function(), files, banner, real, int_type,
-                                  "plant_rhs: robot kinematics (6), dynamics (7) and DC motors (8).")
+        title = "plant_rhs: robot kinematics (6), dynamics (7) and DC motors (8)."
+        if scenario.actuator.i_max is not None:
+            title += (" With the drive's current limit i_max = ("
+                      + ", ".join(repr(float(v)) for v in scenario.actuator.i_max)
+                      + ") A: dia_i/dt = 0 while |ia_i| >= i_max,i and pushed further out.")
+        saved["plant_rhs"] = _one("plant_rhs", plant_function(limits=scenario.actuator), files,
+                                  banner, real, int_type, title)
         stats["plant"] = operation_count(saved["plant_rhs"])
         sources.append("plant_rhs.c")
     if harness:

@@ -149,11 +149,39 @@ def _controller_doc(fns: dict, opts: dict, scenario: Scenario, stats: dict) -> s
             " (xc_next = xc + h f(xc))" if opts["discretization"] == "euler" else
             " (classical Runge-Kutta 4 on dxc/dt = f(xc))"),
         STEP_GAINS="\n".join(step_gains), FLOPS=stats["step"]["flops"],
+        LIMITS="\n".join(_limits_doc(scenario)),
         TRANSCENDENTAL=stats["step"]["transcendental"],
         ALIAS="\n".join(_wrap("Aliasing: " + c["alias"], " * ")),
         RETURNS="\n".join(_wrap("Return codes: " + c["returns"], " * ")),
         THREADS="\n".join(_wrap("Threads, interrupts, re-entrancy: " + c["threads"], " * ")),
         XC_OUT="xc" if stats["in_place"] else "xc_next").rstrip("\n")
+
+
+def _limits_doc(scenario: Scenario, prefix: str = " * ") -> list[str]:
+    """What the generated step does with the scenario's actuator limits (header and README)."""
+    lim = scenario.actuator
+    if lim.u_max is None:
+        text = ["Actuator limits: none in this scenario; u is the unclamped voltage of (26) "
+                "(set [actuator] u_max in the scenario for a clamp in this code)."]
+    else:
+        u1, u2 = (repr(float(v)) for v in lim.u_max)
+        text = [f"Actuator limits (compiled in): u_i = min(max(u_i of (26), -u_max,i), u_max,i) "
+                f"with u_max = ({u1}, {u2}) V, in dsc_controller_step and dsc_controller_rhs "
+                "(the applied voltage is the output u; the simulator clamps the same way)."]
+        if lim.freeze_adaptation:
+            text.append("Anti-windup (freeze_adaptation): dahat/dt = 0, in every stage of the "
+                        "step, while |u_i of (26)| > u_max,i for either wheel: the estimates "
+                        "ahat1..ahat4 in xc are held while the voltage is clamped.")
+        else:
+            text.append("The adaptation laws (15), (22), (27) keep integrating while the voltage "
+                        "is clamped (no anti-windup; [actuator] freeze_adaptation = true adds it).")
+    if lim.i_max is not None:
+        i1, i2 = (repr(float(v)) for v in lim.i_max)
+        text.append(f"Current limit i_max = ({i1}, {i2}) A: a property of the drive, NOT done by "
+                    "this controller (the drive holds |ia_i| at i_max,i when the voltage would "
+                    "push it further; plant_rhs models that drive).")
+    text.append("Theorem 1 of the paper assumes an unconstrained actuator." if lim.active else "")
+    return [line for t in text if t for line in _wrap(t, prefix)]
 
 
 def _simple_doc(title: str, fn) -> str:
@@ -242,6 +270,8 @@ def _readme(scenario: Scenario, opts: dict, stats: dict, names: list) -> str:
                   "`casadi_real` or `casadi_int` yourself before including the header. "
                   "`dsclab simulate --controller-lib libdsc.so` (through `casadi.external`) "
                   "needs `--real double --int int64`, CasADi's own types."),
+        LIMITS=_md("Limits", " ".join(
+            line.strip() for line in _limits_doc(scenario, prefix=""))),
         CASADI=cas)
 
 

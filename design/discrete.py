@@ -48,6 +48,7 @@ import numpy as np
 
 from .functions import (N_P, N_X, X_LAYOUT, controller_function, initial_state_function,
                         plant_function, reference_function)
+from .limits import ActuatorLimits
 from .schedule import Schedule
 
 __all__ = ["rk4", "DISCRETIZATIONS", "controller_step_function", "controller_rhs_function",
@@ -85,7 +86,7 @@ def _check_discretization(discretization: str) -> None:
 
 
 def _inputs(options=None):
-    f = controller_function(options)
+    f = controller_function(options)  # the inputs do not depend on the limits
     return [ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate(f.name_in())]
 
 
@@ -110,8 +111,16 @@ def _bake(fn: ca.Function, gains: Sequence[float] | None, h: float | None,
                        keep, fn.name_out(), {"cse": True})
 
 
+def _limits(limits):
+    """The controller's part of ``limits`` (voltage clamp, freeze), or None without a clamp."""
+    if limits is None or limits.u_max is None:
+        return None
+    return ActuatorLimits(u_max=limits.u_max, freeze_adaptation=limits.freeze_adaptation)
+
+
 def controller_rhs_function(*, gains: Sequence[float] | None = None,
-                            name: str = "dsc_controller_rhs", options=None) -> ca.Function:
+                            name: str = "dsc_controller_rhs", options=None,
+                            limits=None) -> ca.Function:
     """The continuous-time controller: ``(x1, x2, x3, ref, xc[, gains]) -> (u, xc_dot)``.
 
     Parameters
@@ -123,6 +132,11 @@ def controller_rhs_function(*, gains: Sequence[float] | None = None,
     options
         :class:`~dsclab.design.scenario.ControllerOptions` (adaptation scheme);
         only the DSC controller (``kind = "dsc"``) has a sampled-data form.
+    limits
+        :class:`~dsclab.design.limits.ActuatorLimits`: ``u`` clamped to
+        ±u_max and, with ``freeze_adaptation``, â̇ = 0 while clamped (see
+        :func:`~dsclab.design.functions.controller_function`); the current
+        limit ``i_max`` is the drive's and not part of the controller.
 
     Examples
     --------
@@ -131,17 +145,17 @@ def controller_rhs_function(*, gains: Sequence[float] | None = None,
     ['x1', 'x2', 'x3', 'ref', 'xc']
     """
     x1, x2, x3, ref, xc, g = _inputs(options)
-    out = controller_function(options)(x1, x2, x3, ref, xc, g)
+    out = controller_function(options, limits=_limits(limits))(x1, x2, x3, ref, xc, g)
     fn = ca.Function(name, [x1, x2, x3, ref, xc, g], [out[0], out[1]],
                      ["x1", "x2", "x3", "ref", "xc", "gains"], ["u", "xc_dot"], {"cse": True})
     return _bake(fn, gains, None, name)
 
 
-@lru_cache(maxsize=8)
-def _runtime_step(discretization: str, name: str, options) -> ca.Function:
+@lru_cache(maxsize=16)
+def _runtime_step(discretization: str, name: str, options, limits=None) -> ca.Function:
     x1, x2, x3, ref, xc, g = _inputs(options)
     h = ca.SX.sym("h")
-    ctrl = controller_function(options)
+    ctrl = controller_function(options, limits=limits)
     out = ctrl(x1, x2, x3, ref, xc, g)
 
     def f(_t, z):  # measurement and reference held over the step
@@ -158,7 +172,8 @@ def _runtime_step(discretization: str, name: str, options) -> ca.Function:
 
 def controller_step_function(*, discretization: str = "rk4",
                              gains: Sequence[float] | None = None, h: float | None = None,
-                             name: str = "dsc_controller_step", options=None) -> ca.Function:
+                             name: str = "dsc_controller_step", options=None,
+                             limits=None) -> ca.Function:
     """The discrete-time controller step (signature in the module docstring).
 
     Parameters
@@ -172,6 +187,11 @@ def controller_step_function(*, discretization: str = "rk4",
         Name of the Function (and of the C symbol).
     options
         :class:`~dsclab.design.scenario.ControllerOptions` (adaptation scheme).
+    limits
+        :class:`~dsclab.design.limits.ActuatorLimits`: the step's ``u`` is
+        clamped to ±u_max (the limits are compiled-in constants, whatever
+        ``gains``); with ``freeze_adaptation`` each stage's â̇ is 0 while its
+        commanded u is beyond a limit.  None or no ``u_max``: the paper's step.
 
     Examples
     --------
@@ -184,7 +204,7 @@ def controller_step_function(*, discretization: str = "rk4",
     _check_discretization(discretization)
     if (gains is None) != (h is None):
         raise ValueError("gains, h: give both (baked) or neither (runtime inputs)")
-    return _bake(_runtime_step(discretization, name, options), gains, h, name)
+    return _bake(_runtime_step(discretization, name, options, _limits(limits)), gains, h, name)
 
 
 def controller_init_function(*, gains: Sequence[float] | None = None,
@@ -238,7 +258,8 @@ def controller_info_function(*, discretization: str, gains: Sequence[float] | No
                        [], ["gains", "h", "discretization"])
 
 
-def sampled_step_function(schedule: Schedule, step: ca.Function) -> ca.Function:
+def sampled_step_function(schedule: Schedule, step: ca.Function, *,
+                          limits=None) -> ca.Function:
     """One sample period of the sampled-data closed loop: ``(X[18], q[40], e[3]) -> (X_next, Y)``.
 
     Same layout as :func:`dsclab.verify.sim.rollout.rk4_step` (``q = (phys,
@@ -248,6 +269,9 @@ def sampled_step_function(schedule: Schedule, step: ca.Function) -> ca.Function:
     inputs) gives ``u`` and ``xc⁺``; the plant (6)-(8) and the reference
     robot (9) are integrated over ``[t, t + h]`` by one classical RK4 step
     with ``u`` and ``τ_d`` held.  This is what the generated C harness does.
+    ``limits`` (:class:`~dsclab.design.limits.ActuatorLimits`) gives the
+    plant its drive current limit ``i_max``; the voltage clamp is ``step``'s
+    own (build it with the same ``limits``).
 
     Returns an MX Function (``expand()`` it when ``step`` is symbolic).
 
@@ -260,7 +284,7 @@ def sampled_step_function(schedule: Schedule, step: ca.Function) -> ca.Function:
     (18, 17)
     """
     ref_fn = reference_function(schedule)
-    plant = plant_function()
+    plant = plant_function(limits=limits)
     n_phys = plant.size1_in(5)
     X = ca.MX.sym("X", N_X)
     q = ca.MX.sym("q", N_P + 1)

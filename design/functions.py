@@ -18,6 +18,14 @@ output order (the calling convention of the whole library):
     ``Y = (u, S1, S13, S2, S3, xbar2, xbar3, v_r, ω_r, v̇_r)``
     (see :data:`Y_LAYOUT`).
 
+Actuator limits (:class:`~dsclab.design.limits.ActuatorLimits`, keyword
+``limits`` of :func:`controller_function`, :func:`plant_function` and
+:func:`closed_loop_function`) are translated from
+:mod:`dsclab.symbolic.saturation`: the voltage clamp and the frozen
+adaptation belong to the controller (its ``u`` output is the applied
+voltage), the current limit to the plant.  The signatures do not change;
+without a limit each Function is the unlimited one, from the same cache.
+
 Examples
 --------
 >>> from dsclab.design.functions import controller_function
@@ -70,19 +78,54 @@ def _sym_inputs(spec: dict) -> tuple[list[ca.SX], dict]:
     return vectors, env
 
 
-@lru_cache(maxsize=1)
-def plant_function() -> ca.Function:
+def _active(limits):
+    """``limits`` when it sets a limit, else None (no limit: today's Functions, same cache)."""
+    return limits if limits is not None and limits.active else None
+
+
+def plant_function(*, limits=None) -> ca.Function:
     """The plant (6)-(8) as a CasADi Function (see module docstring for the signature).
+
+    Parameters
+    ----------
+    limits
+        :class:`~dsclab.design.limits.ActuatorLimits`; its ``i_max`` is the
+        drive's current limit (``limits_current`` of
+        :mod:`dsclab.symbolic.saturation`): while |i_a,i| ≥ i_max,i and the
+        voltage would drive the current further out, di_a,i/dt is held at 0.
+        The voltage clamp belongs to the controller Function (the plant gets
+        the applied u).  None, or no ``i_max``: the unlimited plant.
 
     Examples
     --------
     >>> f = plant_function()
     >>> f.size1_out(0), f.size1_out(1), f.size1_out(2)
     (3, 2, 2)
+    >>> from dsclab.design.limits import ActuatorLimits
+    >>> g = plant_function(limits=ActuatorLimits(i_max=(1.0, 1.0)))
+    >>> from dsclab.design.scenario import Scenario
+    >>> args = ([0, 0, 0], [0, 0], [1.0, 0.0], [24, 24], [0, 0], Scenario.paper().physical.vector())
+    >>> float(g(*args)[2][0]), float(f(*args)[2][0]) > 0
+    (0.0, True)
     """
+    limits = _active(limits)
+    i_max = None if limits is None else limits.i_max
+    return _plant_function(i_max)
+
+
+@lru_cache(maxsize=4)
+def _plant_function(i_max) -> ca.Function:
     vectors, env = _sym_inputs(PLANT_INPUTS)
     syms = [s for group in PLANT_INPUTS.values() for s in group]
-    rhs = lambdify_casadi(syms, list(plant_rhs()))(*[env[s] for s in syms])
+    exprs = list(plant_rhs())
+    values = [env[s] for s in syms]
+    if i_max is not None:  # (8) with the drive's current limit, limits_current
+        from ..symbolic.saturation import I_MAX, limits_current
+        from ..symbolic.symbols import X3
+        for k, (ia, lim) in enumerate(zip(X3, I_MAX)):
+            exprs[5 + k] = limits_current(exprs[5 + k], ia, lim)
+        syms, values = syms + list(I_MAX), values + [ca.DM(float(v)) for v in i_max]
+    rhs = lambdify_casadi(syms, exprs)(*values)
     return ca.Function("plant", vectors,
                        [ca.vertcat(*rhs[0:3]), ca.vertcat(*rhs[3:5]), ca.vertcat(*rhs[5:7])],
                        list(PLANT_INPUTS), ["x1dot", "x2dot", "x3dot"])
@@ -133,7 +176,24 @@ def _key(options) -> tuple:
     return adaptation, (consts if adaptation != "sigma" else ())
 
 
-def controller_function(options=None) -> ca.Function:
+def _limit_key(limits) -> tuple:
+    """(u_max, freeze) of ``limits`` for the controller's cache: (None, False) without a clamp."""
+    limits = _active(limits)
+    if limits is None or limits.u_max is None:
+        return None, False
+    return tuple(float(v) for v in limits.u_max), bool(limits.freeze_adaptation)
+
+
+def _limit_chain(chain, env: dict, u_max, freeze: bool):
+    """``chain`` with the clamp of :mod:`dsclab.symbolic.saturation`, its limits put in ``env``."""
+    if u_max is None:
+        return chain
+    from ..symbolic.saturation import U_MAX, limited_chain
+    env.update({sym: ca.DM(value) for sym, value in zip(U_MAX, u_max)})
+    return limited_chain(chain, clamp=True, freeze=freeze)
+
+
+def controller_function(options=None, *, limits=None) -> ca.Function:
     """The DSC controller (10)-(27) as a CasADi Function (signature in the module docstring).
 
     Parameters
@@ -141,23 +201,35 @@ def controller_function(options=None) -> ca.Function:
     options
         :class:`~dsclab.design.scenario.ControllerOptions` (its ``adaptation``
         scheme and constants); default the paper's σ-modification.
+    limits
+        :class:`~dsclab.design.limits.ActuatorLimits`: with ``u_max``, the
+        output ``u`` is the applied voltage sat(u of (26)) (``limits_sat`` of
+        :mod:`dsclab.symbolic.saturation`), and with ``freeze_adaptation`` the
+        â entries of ``xc_dot`` are multiplied by the freeze factor
+        (``limits_freeze``: 0 while a voltage limit is active).  None or no
+        ``u_max``: the paper's controller (the same Function, from the same cache).
 
     Examples
     --------
     >>> controller_function().name_out()[:2]
     ['u', 'xc_dot']
+    >>> from dsclab.design.limits import ActuatorLimits
+    >>> controller_function(limits=ActuatorLimits()) is controller_function()
+    True
     """
     if options is not None and options.kind != "dsc":
         raise ValueError(f"controller_function is the DSC controller; got kind {options.kind!r} "
                          "(use backstepping_function)")
-    return _controller_function(*_key(options))
+    return _controller_function(*_key(options), *_limit_key(limits))
 
 
-@lru_cache(maxsize=8)
-def _controller_function(adaptation: str, consts: tuple) -> ca.Function:
+@lru_cache(maxsize=16)
+def _controller_function(adaptation: str, consts: tuple, u_max=None,
+                         freeze: bool = False) -> ca.Function:
     vectors, env = _sym_inputs(CONTROLLER_INPUTS)
     env.update({sym: ca.DM(value) for sym, value in consts})
-    values = translate_chain(lower_angle_differences(controller_chain(adaptation), [sg.Sb13]), env)
+    chain = _limit_chain(controller_chain(adaptation), env, u_max, freeze)
+    values = translate_chain(lower_angle_differences(chain, [sg.Sb13]), env)
     return _controller_outputs("controller", vectors, values, list(CONTROLLER_INPUTS))
 
 
@@ -167,7 +239,7 @@ def _controller_outputs(name, vectors, values, names) -> ca.Function:
     return ca.Function(name, vectors, outs, names, ["u", "xc_dot", *DIAGNOSTICS])
 
 
-def backstepping_function(options=None) -> ca.Function:
+def backstepping_function(options=None, *, limits=None) -> ca.Function:
     """The backstepping baseline of :mod:`dsclab.symbolic.backstepping` as a CasADi Function.
 
     ``backstepping(x1, x2, x3, ref, xc, gains, ref_hi[4], phys[22]) -> (u, xc_dot, S1, S13, S2,
@@ -181,17 +253,27 @@ def backstepping_function(options=None) -> ca.Function:
     --------
     >>> backstepping_function().name_in()[-2:]
     ['ref_hi', 'phys']
+
+    ``limits`` clamps u as in :func:`controller_function`; ``freeze_adaptation``
+    is refused (ValueError): the baseline's exact derivatives use â̇, which
+    would then depend on the clamp of the u they produce.
     """
-    return _backstepping_function(*_key(options))
+    u_max, freeze = _limit_key(limits)
+    if freeze:
+        raise ValueError("actuator.freeze_adaptation: not available with controller.kind = "
+                         "\"backstepping\" (its virtual controls differentiate the adaptation "
+                         "laws)")
+    return _backstepping_function(*_key(options), u_max)
 
 
 @lru_cache(maxsize=8)
-def _backstepping_function(adaptation: str, consts: tuple) -> ca.Function:
+def _backstepping_function(adaptation: str, consts: tuple, u_max=None) -> ca.Function:
     from ..symbolic.backstepping import BACKSTEPPING_INPUTS, backstepping_chain
     spec = {**CONTROLLER_INPUTS, **BACKSTEPPING_INPUTS}
     vectors, env = _sym_inputs(spec)
     env.update({sym: ca.DM(value) for sym, value in consts})
-    chain = lower_angle_differences(backstepping_chain(adaptation), [sg.Sb13])
+    chain = lower_angle_differences(_limit_chain(backstepping_chain(adaptation), env, u_max,
+                                                 False), [sg.Sb13])
     values = translate_chain(chain, env)
     return _controller_outputs("backstepping", vectors, values, list(spec))
 
@@ -232,13 +314,16 @@ def reference_function(schedule: Schedule) -> ca.Function:
                        ["t", "xr"], ["zr", "xr_dot"])
 
 
-def closed_loop_function(schedule: Schedule, options=None) -> ca.Function:
+def closed_loop_function(schedule: Schedule, options=None, *, limits=None) -> ca.Function:
     """Plant + controller + reference robot: ``closed_loop(t, X, p, tau_d) -> (Xdot, Y)``.
 
     ``options`` (:class:`~dsclab.design.scenario.ControllerOptions`) selects
     DSC or backstepping and the adaptation scheme; backstepping gets the
     plant's own parameters ``p[:22]`` as its nominal model and the schedule's
-    derivatives as ``ref_hi``.
+    derivatives as ``ref_hi``.  ``limits``
+    (:class:`~dsclab.design.limits.ActuatorLimits`) goes to the controller
+    (voltage clamp, frozen adaptation) and to the plant (current limit); ``Y``'s
+    ``u`` is then the applied voltage.
 
     Examples
     --------
@@ -256,12 +341,13 @@ def closed_loop_function(schedule: Schedule, options=None) -> ca.Function:
     x1, x2, x3, xr, xc = X[L["x1"]], X[L["x2"]], X[L["x3"]], X[L["xr"]], X[10:18]
     zr, xr_dot = reference_function(schedule)(t, xr)
     if options is not None and options.kind == "backstepping":
-        ctrl = backstepping_function(options)(x1, x2, x3, ca.vertcat(xr, zr), xc, gains,
-                                              reference_derivatives(schedule)(t), phys)
+        ctrl = backstepping_function(options, limits=limits)(
+            x1, x2, x3, ca.vertcat(xr, zr), xc, gains, reference_derivatives(schedule)(t), phys)
     else:
-        ctrl = controller_function(options)(x1, x2, x3, ca.vertcat(xr, zr), xc, gains)
+        ctrl = controller_function(options, limits=limits)(x1, x2, x3, ca.vertcat(xr, zr), xc,
+                                                           gains)
     u, xc_dot, diag = ctrl[0], ctrl[1], ctrl[2:]
-    x1dot, x2dot, x3dot = plant_function()(x1, x2, x3, u, tau_d, phys)
+    x1dot, x2dot, x3dot = plant_function(limits=limits)(x1, x2, x3, u, tau_d, phys)
     Xdot = ca.vertcat(x1dot, x2dot, x3dot, xr_dot, xc_dot)
     Y = ca.vertcat(u, *diag, zr)
     return ca.Function("closed_loop", [t, X, p, tau_d], [Xdot, Y],

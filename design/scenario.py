@@ -46,10 +46,11 @@ __all__ = ["read_toml", "MAX_FILE_BYTES", "MAX_DEPTH", "MAX_SEED", "Initial", "D
            "INTEGRATORS", "BATCH_INTEGRATORS", "MAX_FIGURE_TIME_OFFSET"]
 
 #: Built-in scenario names.
-BUILTIN_SCENARIOS = ("paper", "paper-noise-free", "paper-fitted")
+BUILTIN_SCENARIOS = ("paper", "paper-noise-free", "paper-fitted", "figure8", "waypoints")
 #: The file of each built-in scenario (``paper-noise-free`` is ``paper`` with the noise off).
 _BUILTIN_FILES = {"paper": "paper.toml", "paper-noise-free": "paper.toml",
-                  "paper-fitted": "paper-fitted.toml"}
+                  "paper-fitted": "paper-fitted.toml", "figure8": "figure8.toml",
+                  "waypoints": "waypoints.toml"}
 #: Largest |figure_time_offset| (s) a scenario may declare.
 MAX_FIGURE_TIME_OFFSET = 1.0
 
@@ -377,6 +378,10 @@ class Scenario:
                                 f"over the duration {self.simulation.duration:g} s", dist.hold)
         self._check_reference_covers()
         self._check_sampled()
+        if self.actuator.freeze_adaptation and self.controller.kind == "backstepping":
+            raise ScenarioError("actuator.freeze_adaptation", 'false with controller.kind = '
+                                '"backstepping" (its virtual controls differentiate the '
+                                'adaptation laws)', True)
         if self.controller.kind == "backstepping" and self.simulation.discretization != "continuous":
             raise ScenarioError("simulation.discretization",
                                 '"continuous" for controller.kind = "backstepping" (only the DSC '
@@ -408,6 +413,23 @@ class Scenario:
                                 sampled.sample_time)
 
     @property
+    def batchable(self) -> bool:
+        """Whether the compiled batch runner (sweeps, sensitivities, Monte Carlo) can run it.
+
+        It needs the fixed-step RK4 rollout (``integrator`` rk4 or auto) with the
+        continuous controller: no ``simulation.discretization`` and no
+        ``controller.sample_time``.
+
+        Examples
+        --------
+        >>> Scenario.paper().batchable, Scenario.paper().with_simulation(integrator="cvodes").batchable
+        (True, False)
+        """
+        opts = self.simulation
+        return (opts.integrator in BATCH_INTEGRATORS and opts.discretization == "continuous"
+                and not self.controller.sampled.enabled)
+
+    @property
     def notes(self) -> tuple[str, ...]:
         """What the theory does not cover in this scenario (e.g. actuator limits).
 
@@ -420,8 +442,13 @@ class Scenario:
 
     # -- construction -----------------------------------------------------------------
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":
-        """Validate and build from a parsed TOML document."""
+    def from_dict(cls, data: Mapping[str, Any], *, base_dir: str | Path | None = None
+                  ) -> "Scenario":
+        """Validate and build from a parsed TOML document.
+
+        ``base_dir`` is the folder a ``kind = "csv"`` reference's ``file`` is
+        relative to (:meth:`from_toml` passes the scenario file's folder).
+        """
         _check_table("", data, {
             "name": True, "description": False, "assumptions": False, "physical": True,
             "gains": True, "reference": True, "initial": False, "disturbance": False,
@@ -436,7 +463,8 @@ class Scenario:
         assumptions = data.get("assumptions", [])
         if not isinstance(assumptions, list) or not all(isinstance(a, str) for a in assumptions):
             raise ScenarioError("assumptions", "an array of strings", assumptions)
-        reference, initial = reference_from_dict(data["reference"], data.get("initial"))
+        reference, initial = reference_from_dict(data["reference"], data.get("initial"),
+                                                 base_dir=base_dir)
         return cls(
             name=name, description=desc, assumptions=tuple(assumptions),
             figure_time_offset=data.get("figure_time_offset", 0.0),
@@ -463,14 +491,15 @@ class Scenario:
         ScenarioError
             For an unreadable file, invalid TOML or any invalid field.
         """
-        return cls.from_dict(read_toml(path, what="a readable scenario file"))
+        return cls.from_dict(read_toml(path, what="a readable scenario file"),
+                             base_dir=Path(path).parent)
 
     @classmethod
     def load(cls, name_or_path: str | Path) -> "Scenario":
         """A built-in scenario by name (:data:`BUILTIN_SCENARIOS`) or a TOML file by path."""
         if str(name_or_path) in BUILTIN_SCENARIOS:
             text = (_SCENARIO_DIR / _BUILTIN_FILES[str(name_or_path)]).read_text(encoding="utf-8")
-            base = cls.from_dict(tomllib.loads(text))
+            base = cls.from_dict(tomllib.loads(text), base_dir=_SCENARIO_DIR)
             if str(name_or_path) == "paper-noise-free":
                 return base.with_noise(False).replace(name="paper-noise-free")
             return base

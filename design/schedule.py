@@ -8,7 +8,8 @@ A schedule is a list of contiguous segments; on each,
 
 This covers every line of the paper's schedule (e.g. 0.25(1 − cos(πt/5)) is
 offset 0.25, amplitude −0.25, period 10 s) without evaluating any string.
-After the last segment its formula continues.  For long runs,
+After the last segment its formula continues (with ``hold_last``, its
+(v_r, ω_r) at the end are held with v̇_r = 0).  For long runs,
 :meth:`Schedule.looped` appends a smooth return to the initial velocities and
 :meth:`Schedule.repeated` plays a schedule several times back to back;
 :meth:`Schedule.jumps` lists where the reference velocities are discontinuous.
@@ -363,6 +364,11 @@ class Schedule:
         # (t, formula on the left, formula on the right, time to evaluate it at)
         pairs = [(b.t_start, a, b, b.t_start)
                  for a, b in zip(self.segments[:-1], self.segments[1:])]
+        if self.hold_last:
+            v_end, w_end, _ = self.segments[-1].values(self.end)
+            pairs.append((self.end, self.segments[-1],
+                          Segment(self.end, self.end + 1.0, v_offset=v_end, omega_offset=w_end),
+                          self.end))
         if period is not None:
             pairs.append((float(period), self.segments[-1], self.segments[0], 0.0))
         for t, left, right, t_right in pairs:
@@ -384,16 +390,27 @@ class Schedule:
         >>> s = Schedule.from_list([{'t_start': 0, 't_end': 1, 'v_offset': 0.5}])
         >>> s.expressions()
         (0.500000000000000, 0, 0)
+
+        With ``hold_last`` the last (v_r, ω_r) is held after the end, with v̇_r = 0:
+
+        >>> ramp = Schedule.from_list([{'t_start': 0, 't_end': 5, 'v_offset': 0.25,
+        ...                             'v_amplitude': -0.25, 'v_period': 20}])
+        >>> held = Schedule(ramp.segments, hold_last=True)
+        >>> [round(v, 6) + 0.0 for v in held.evaluate(8.0)], held.jumps()[0][0]
+        ([0.25, 0.0, 0.0], 5.0)
         """
         f = sp.Float
 
         def select(values):
             if all(v == values[0] for v in values):
                 return values[0]
-            pieces = [(v, t_sym < s.t_end) for v, s in zip(values[:-1], self.segments[:-1])]
+            pieces = [(v, t_sym < s.t_end) for v, s in zip(values[:-1], segs[:-1])]
             return sp.Piecewise(*pieces, (values[-1], sp.true))
 
         segs = self.segments
+        if self.hold_last:   # after the end: the last (v_r, ω_r) held, v̇_r = 0
+            v_end, w_end, _ = segs[-1].values(self.end)
+            segs = (*segs, Segment(self.end, self.end + 1.0, v_offset=v_end, omega_offset=w_end))
         offset = select([f(s.v_offset) for s in segs])
         amp = select([f(s.v_amplitude) for s in segs])
         freq = select([2 * sp.pi / f(s.v_period) if s.v_amplitude != 0.0 else sp.Integer(0)

@@ -1,7 +1,7 @@
 """The layers of dsclab: every import runs one way, and no module outgrows its concern.
 
 symbolic ← design ← verify.sim ← verify.studies ← verify.report ← verify.run / verify.paper
-(with its steps, verify.paper_steps) ← verify.cli.  A module may import from its own layer and the layers before it, never
+(with its steps, verify.paper_steps, verify.paper_realism) ← verify.cli.  A module may import from its own layer and the layers before it, never
 from a later one; lazy imports inside functions count as much as those at the top, and so
 do module names in strings handed to ``importlib.import_module``.
 """
@@ -27,7 +27,8 @@ LAYERS = (
     ("dsclab.verify", "dsclab.verify.sim"),
     ("dsclab.verify.studies",),
     ("dsclab.verify.report",),
-    ("dsclab.verify.run", "dsclab.verify.paper", "dsclab.verify.paper_steps"),
+    ("dsclab.verify.run", "dsclab.verify.paper", "dsclab.verify.paper_steps",
+     "dsclab.verify.paper_realism"),
     ("dsclab.verify.cli",),
 )
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..design.scenario import BATCH_INTEGRATORS, Scenario
+from ..design.scenario import Scenario
 from .run import RunResult, run_simulation, write_json
 
 __all__ = ["PaperContext", "paper_sweep_step", "paper_remark5_step", "paper_report_step",
@@ -143,10 +143,9 @@ def _skipped_unless_batchable(ctx: PaperContext, scenario: Scenario, what: str) 
     """Start the step's part of the summary; True (with a line saying why) when the batched
     runner cannot run ``scenario``."""
     ctx.lines.append("")
-    opts = scenario.simulation
-    if opts.integrator not in BATCH_INTEGRATORS or opts.discretization != "continuous":
-        ctx.lines.append(f"# {what} skipped: it needs simulation.integrator = 'rk4' or 'auto' and "
-                         "discretization = 'continuous'")
+    if not scenario.batchable:
+        ctx.lines.append(f"# {what} skipped: it needs simulation.integrator = 'rk4' or 'auto', "
+                         "discretization = 'continuous' and no controller.sample_time")
         return True
     return False
 

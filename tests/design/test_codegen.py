@@ -334,3 +334,49 @@ def test_harness_of_the_shipped_fitted_scenario_agrees_with_simulate(tmp_path):
     for name, a in c.signals().items():
         b = getattr(tr, name)
         assert np.max(np.abs(a - b)) <= 1e-9, (name, np.max(np.abs(a - b)))
+
+
+# --- actuator limits ----------------------------------------------------------------------
+
+def _limited(**kw):
+    from dsclab.design.limits import ActuatorLimits
+    return Scenario.paper().replace(actuator=ActuatorLimits(**kw))
+
+
+def test_header_documents_the_clamp_with_its_values(full):
+    hdr = _flat(full.files["dsc_controller.h"])
+    assert "Actuator limits: none in this scenario" in hdr
+    g = render(_limited(u_max=(12.0, 24.0), i_max=(3.0, 4.0), freeze_adaptation=True),
+               harness=True)
+    hdr = _flat(g.files["dsc_controller.h"])
+    assert "u_max = (12.0, 24.0) V" in hdr and "Anti-windup (freeze_adaptation)" in hdr
+    assert "i_max = (3.0, 4.0) A" in hdr and "NOT done by this controller" in hdr
+    assert "Theorem 1" in hdr
+    assert "i_max = (3.0, 4.0) A" in _flat(g.files["plant_rhs.h"])
+    assert g.sha256 != full.sha256
+    assert (render(_limited(u_max=(12.0, 12.0))).files["dsc_controller.c"]
+            != render(_limited(u_max=(12.0, 13.0))).files["dsc_controller.c"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("freeze", [False, True], ids=["clamp", "clamp+freeze"])
+def test_harness_with_u_max_12_agrees_with_simulate_and_stays_within_12_V(tmp_path, freeze):
+    """`dsclab codegen --harness` and `dsclab simulate --noise off --integrator rk4
+    --discretization rk4` on the paper scenario with [actuator] u_max = [12, 12]: ≤ 1e-9 over
+    the whole 60 s (the tolerance of the other harness tests; seen: ~1e-14), every sample of
+    u within ±12 V in both, and the clamp active at the start (the unclamped loop asks for
+    26.3 V): without the clamp the C run would differ."""
+    from dsclab.verify import simulate
+    from dsclab.verify.sim.cbuild import build, run_harness
+    s = _limited(u_max=(12.0, 12.0), freeze_adaptation=freeze).with_noise(False)
+    s = s.with_simulation(integrator="rk4", discretization="rk4")
+    write(render(s, harness=True), tmp_path)
+    c = run_harness(build(tmp_path))
+    tr = simulate(s)
+    np.testing.assert_array_equal(c.t, tr.t)
+    for name, a in c.signals().items():
+        b = getattr(tr, name)
+        assert np.max(np.abs(a - b)) <= 1e-9, (name, np.max(np.abs(a - b)))
+    assert np.max(np.abs(c.u)) <= 12.0 and np.max(np.abs(tr.u)) <= 12.0
+    assert tr.meta["limits"]["any_voltage"]["samples"] > 0
+    assert np.max(np.abs(c.u[:, 0])) == 12.0

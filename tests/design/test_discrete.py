@@ -119,3 +119,69 @@ def test_sampled_controller_needs_rk4_integrator():
         s.with_simulation(integrator="cvodes", discretization="euler")
     with pytest.raises(ScenarioError, match="simulation.discretization"):
         s.with_simulation(discretization="zoh")
+
+
+# --- actuator limits ----------------------------------------------------------------------
+
+def _limits(**kw):
+    from dsclab.design.limits import ActuatorLimits
+    return ActuatorLimits(**kw)
+
+
+def _u_scale(rng):
+    """Median |u| of the unlimited controller at the points of :func:`_point` (per wheel)."""
+    g = Scenario.paper().gains.vector()
+    ctrl = controller_function()
+    us = [np.abs(_flat(ctrl(*_point(rng), g)[0])) for _ in range(40)]
+    return tuple(float(v) for v in np.median(us, axis=0))
+
+
+@pytest.mark.parametrize("discretization", ["euler", "rk4"])
+def test_step_with_limits_clamps_u_and_freezes_ahat(rng, discretization):
+    g, h = Scenario.paper().gains.vector(), 1e-3
+    u_max = _u_scale(np.random.default_rng(7))
+    free = controller_step_function(discretization=discretization)
+    clamp = controller_step_function(discretization=discretization, limits=_limits(u_max=u_max))
+    frozen = controller_step_function(discretization=discretization,
+                                      limits=_limits(u_max=u_max, freeze_adaptation=True))
+    seen = set()
+    for _ in range(30):
+        args = [*_point(rng), g, h]
+        a, b, c = free(*args), clamp(*args), frozen(*args)
+        u = _flat(a[0])
+        np.testing.assert_array_equal(_flat(b[0]), np.clip(u, np.negative(u_max), u_max))
+        np.testing.assert_array_equal(_flat(c[0]), _flat(b[0]))
+        clamped = bool(np.any(np.abs(u) > u_max))
+        seen.add(clamped)
+        xc = args[4]
+        if discretization == "euler":   # one stage: the freeze factor is the one at the start
+            if clamped:
+                np.testing.assert_array_equal(_flat(c[1])[4:], xc[4:])
+            else:
+                np.testing.assert_array_equal(_flat(c[1]), _flat(b[1]))
+    assert seen == {True, False}
+
+
+def test_step_without_limits_is_the_same_function():
+    assert (controller_step_function(discretization="rk4", limits=_limits(i_max=(1.0, 1.0)))
+            is controller_step_function(discretization="rk4"))
+
+
+def test_sampled_step_applies_the_drive_current_limit():
+    """With both currents at i_max on the side the voltage pushes them, the limited plant
+    holds them exactly (every RK4 stage sees di/dt = 0); the unlimited plant moves them."""
+    s = Scenario.paper()
+    from dsclab.design.initial import initial_state
+    q = np.r_[s.physical.vector(), s.gains.vector(), 1e-3]
+    step = controller_step_function(discretization="rk4")
+    free = sampled_step_function(s.reference, step).expand()
+    lim = sampled_step_function(s.reference, step, limits=_limits(i_max=(1.0, 1.0))).expand()
+    X0 = initial_state(s)
+    moved = _flat(free(X0, q, [0, 0, 0])[0])[5:7] - X0[5:7]
+    X0[5:7] = np.sign(moved)            # at the limit, on the side the loop pushes towards
+    a, b = _flat(free(X0, q, [0, 0, 0])[0]), _flat(lim(X0, q, [0, 0, 0])[0])
+    pushed = np.sign(a[5:7] - X0[5:7]) == np.sign(X0[5:7])
+    assert pushed.any()
+    for i in range(2):
+        if pushed[i]:
+            assert b[5 + i] == X0[5 + i] and a[5 + i] != X0[5 + i]

@@ -326,3 +326,96 @@ def test_reference_robot_follows_eq9(reference):
                                rtol=1e-15, atol=1e-16)
     # After the last segment its formula continues.
     np.testing.assert_allclose(_zr(reference, 65.0), [0.5, 0.0, 0.0], rtol=0, atol=1e-15)
+
+
+# --- actuator limits (dsclab.symbolic.saturation) ------------------------------------------
+
+#: Limits near the median |u| at the random points (their filter states are far from x̄2,
+#: x̄3, so u reaches 1e4..1e7 V): about half the points are clamped, half are not.
+U_LIM = (5e4, 6e4)
+
+def _limited(**kw):
+    from dsclab.design.limits import ActuatorLimits
+    return ActuatorLimits(**kw)
+
+
+def test_no_limits_give_the_same_functions():
+    """None and an inactive ActuatorLimits give today's Functions from the same caches."""
+    assert controller_function(limits=_limited()) is controller_function()
+    assert controller_function(limits=_limited(i_max=(2.0, 2.0))) is controller_function()
+    assert plant_function(limits=_limited()) is plant_function()
+    assert plant_function(limits=_limited(u_max=(12.0, 12.0))) is plant_function()
+    assert controller_function(limits=_limited(u_max=(12.0, 12.0))) is not controller_function()
+
+
+def test_controller_clamps_u_and_keeps_the_rest(rng):
+    """u is clip(u of (26), ±u_max) per wheel; every other output is the unlimited one
+    (exactly: the clamp is the last operation on u and changes no other signal)."""
+    u_max = U_LIM
+    free, lim = controller_function(), controller_function(limits=_limited(u_max=u_max))
+    beyond = within = 0
+    for _ in range(N_POINTS):
+        inputs = _random_controller_inputs(rng)
+        a, b = free(*inputs.values()), lim(*inputs.values())
+        u = np.asarray(a[0], dtype=float).ravel()
+        np.testing.assert_array_equal(np.asarray(b[0]).ravel(), np.clip(u, np.negative(u_max), u_max))
+        for k in range(1, len(a)):
+            np.testing.assert_array_equal(np.asarray(a[k]), np.asarray(b[k]))
+        beyond += int(np.any(np.abs(u) > u_max))
+        within += int(np.all(np.abs(u) < u_max))
+    assert beyond > 5 and within > 5      # both branches were exercised
+
+
+def test_freeze_zeroes_the_adaptation_while_clamped_and_only_then(rng):
+    free = controller_function()
+    frozen = controller_function(limits=_limited(u_max=U_LIM, freeze_adaptation=True))
+    seen = set()
+    for _ in range(N_POINTS):
+        inputs = _random_controller_inputs(rng)
+        a, b = free(*inputs.values()), frozen(*inputs.values())
+        u = np.asarray(a[0], dtype=float).ravel()
+        xa, xb = np.asarray(a[1]).ravel(), np.asarray(b[1]).ravel()
+        np.testing.assert_array_equal(xa[:4], xb[:4])          # the filters go on
+        clamped = bool(np.any(np.abs(u) > U_LIM))
+        seen.add(clamped)
+        if clamped:
+            assert np.all(xb[4:] == 0.0) and np.any(xa[4:] != 0.0)
+        else:
+            np.testing.assert_array_equal(xa[4:], xb[4:])
+    assert seen == {True, False}
+
+
+def test_plant_current_limit_holds_the_current_only_when_pushed_out(rng):
+    i_max = (1.5, 2.0)
+    free, lim = plant_function(), plant_function(limits=_limited(i_max=i_max))
+    cases = 0
+    for _ in range(N_POINTS):
+        inputs = _random_plant_inputs(rng)
+        inputs["x3"] = rng.choice([-1.0, 1.0], 2) * np.array(i_max) * rng.uniform(0.9, 1.1, 2)
+        a, b = free(*inputs.values()), lim(*inputs.values())
+        np.testing.assert_array_equal(np.asarray(a[0]), np.asarray(b[0]))
+        np.testing.assert_array_equal(np.asarray(a[1]), np.asarray(b[1]))
+        da, db = np.asarray(a[2]).ravel(), np.asarray(b[2]).ravel()
+        for i in range(2):
+            ia = inputs["x3"][i]
+            held = abs(ia) >= i_max[i] and da[i] * np.sign(ia) > 0
+            assert db[i] == (0.0 if held else da[i])
+            cases += int(held)
+    assert cases > 5
+
+
+def test_closed_loop_with_limits_uses_the_clamped_u():
+    from dsclab.design.functions import X_LAYOUT, Y_LAYOUT, closed_loop_function
+    from dsclab.design.initial import initial_state
+    s = Scenario.paper()
+    X0 = initial_state(s)
+    p = np.concatenate([s.physical.vector(), s.gains.vector()])
+    free = closed_loop_function(s.reference)(0.0, X0, p, [0, 0])
+    lim = closed_loop_function(s.reference, limits=_limited(u_max=(12.0, 12.0)))(0.0, X0, p,
+                                                                                 [0, 0])
+    u_free = np.asarray(free[1]).ravel()[Y_LAYOUT["u"]]
+    u_lim = np.asarray(lim[1]).ravel()[Y_LAYOUT["u"]]
+    assert np.max(np.abs(u_free)) > 20.0                         # the paper's 26.3 V at t = 0
+    np.testing.assert_array_equal(u_lim, np.clip(u_free, -12.0, 12.0))
+    ia = X_LAYOUT["x3"]
+    assert not np.array_equal(np.asarray(free[0]).ravel()[ia], np.asarray(lim[0]).ravel()[ia])

@@ -58,7 +58,8 @@ def test_paper_scenario_reference_segments():
     assert [s.omega_gain for s in segments] == [0.0, 0.0, 0.0, 0.2, -0.2, 0.0, 0.0]
 
 
-@pytest.mark.parametrize("name", ["paper", "paper-noise-free", "paper-fitted"])
+@pytest.mark.parametrize("name", ["paper", "paper-noise-free", "paper-fitted", "figure8",
+                                  "waypoints"])
 def test_toml_round_trip_gives_equal_scenario(name, tmp_path):
     scenario = Scenario.load(name)
     assert Scenario.from_dict(tomllib.loads(scenario.to_toml())) == scenario
@@ -452,7 +453,8 @@ def test_initial_refuses_bad_filter_vectors_built_in_code():
 
 def test_paper_fitted_is_a_builtin_shipped_with_the_package():
     from dsclab.design.scenario import BUILTIN_SCENARIOS
-    assert BUILTIN_SCENARIOS == ("paper", "paper-noise-free", "paper-fitted")
+    assert BUILTIN_SCENARIOS == ("paper", "paper-noise-free", "paper-fitted", "figure8",
+                                 "waypoints")
     assert (files("dsclab.design") / "scenarios" / "paper-fitted.toml").is_file()
     fitted = Scenario.load("paper-fitted")
     assert fitted.name == "paper-fitted"
@@ -472,3 +474,16 @@ def test_paper_and_paper_noise_free_do_not_read_the_fitted_file(monkeypatch, tmp
     assert Scenario.load("paper").name == "paper"
     assert Scenario.load("paper-noise-free").name == "paper-noise-free"
     assert Scenario.load("paper-fitted").name == "other"
+
+
+@pytest.mark.parametrize("name, kind", [("figure8", "lemniscate"), ("waypoints", "waypoints")])
+def test_path_examples_are_builtins_with_the_papers_robot_and_gains(name, kind):
+    """figure8 and waypoints ship as files and differ from the paper only in reference and start."""
+    assert (files("dsclab.design") / "scenarios" / f"{name}.toml").is_file()
+    s, paper = Scenario.load(name), Scenario.paper()
+    assert s.name == name and s.reference.to_dict()["kind"] == kind
+    assert (s.physical, s.gains, s.disturbance, s.simulation, s.controller) == (
+        paper.physical, paper.gains, paper.disturbance, paper.simulation, paper.controller)
+    # the reference starts where the path does; the robot starts off it
+    assert s.initial.reference == tuple(s.reference.pose(0.0))
+    assert s.initial.robot != s.initial.reference[:3]

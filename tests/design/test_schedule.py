@@ -142,3 +142,35 @@ def test_segment_values_match_the_compiled_schedule(rng):
     seg_of = [next(s for s in PAPER.segments if s.t_start <= t < s.t_end) for t in times]
     np.testing.assert_allclose([s.values(t) for s, t in zip(seg_of, times)], _values(PAPER, times),
                                rtol=0, atol=1e-13)   # 2π/T is rounded differently
+
+
+# --- hold_last ------------------------------------------------------------------------
+
+def test_hold_last_holds_the_last_velocities_with_zero_acceleration():
+    """After the end a held schedule keeps (v_r, ω_r) of its end and v̇_r = 0; without
+    hold_last the last formula continues (and differs)."""
+    ramp = Schedule((Segment(0, 5, v_offset=0.25, v_amplitude=-0.25, v_period=20,
+                             omega_gain=0.2),))
+    held = Schedule(ramp.segments, hold_last=True)
+    end = ramp.segments[-1].values(5.0)
+    for t in (5.0, 7.5, 100.0):
+        np.testing.assert_allclose(held.evaluate(t), [end[0], end[1], 0.0], rtol=0, atol=1e-12)
+    assert abs(ramp.evaluate(7.5)[0] - end[0]) > 0.05        # the formula goes on rising
+    np.testing.assert_allclose(held.evaluate(2.5), ramp.evaluate(2.5), rtol=0, atol=1e-15)
+
+
+def test_hold_last_reports_the_seam_where_the_acceleration_stops():
+    ramp = Schedule((Segment(0, 5, v_offset=0.25, v_amplitude=-0.25, v_period=20),))
+    (t, dv, dw, dvd), = Schedule(ramp.segments, hold_last=True).jumps()
+    assert t == 5.0 and abs(dv) < 1e-12 and abs(dw) < 1e-12
+    assert dvd == pytest.approx(-ramp.segments[0].values(5.0)[2], abs=1e-12)
+    assert ramp.jumps() == []
+    # the paper's schedule ends on a straight line: holding it adds no jump
+    assert Schedule(PAPER.segments, hold_last=True).jumps() == []
+
+
+def test_hold_last_round_trips_and_is_refused_when_not_boolean():
+    held = Schedule(PAPER.segments, hold_last=True)
+    assert held.to_dict()["hold_last"] is True and "hold_last" not in PAPER.to_dict()
+    with pytest.raises(ScenarioError, match="reference.hold_last"):
+        Schedule(PAPER.segments, hold_last=1)

@@ -494,6 +494,10 @@ def _opt_cases(cmd, base_argv, options, *, note="") -> list[Case]:
 _SIM_BASE = ("simulate", "--scenario", "{scenario}", "--out", "{dir}/out", "--progress", "off")
 _SWEEP_BASE = ("sweep", "--scenario", "{scenario}", "--vary", "k1=2,3", "--workers", "1",
                "--no-plots", "--out", "{dir}/out", "--progress", "off")
+_SR_BASE = ("sample-rate", "--scenario", "{scenario}", "--after", "0", "--max-sample-time",
+            "0.002", "--out", "{dir}/out", "--progress", "off")
+_AW_BASE = ("antiwindup", "--scenario", "{scenario}", "--u-max", "12", "--after", "0",
+            "--out", "{dir}/out", "--progress", "off")
 _MC_BASE = ("montecarlo", "--scenario", "{scenario}", "--n", "2", "--t0", "0", "--worst", "0",
             "--workers", "1", "--out", "{dir}/out", "--progress", "off")
 _SENS_BASE = ("sensitivity", "--scenario", "{scenario}", "--t0", "0", "--workers", "1",
@@ -571,6 +575,13 @@ def option_cases() -> list[Case]:
               Case("opt-sweep-same-twice", (*_SWEEP_BASE, "--vary", "k1=4,5"), base_text()),
               Case("opt-sweep-diverging-point", (*_SWEEP_BASE[:4], "k1=2,1e6",
                                                  *_SWEEP_BASE[5:]), base_text())]
+    cases += _opt_cases("sample-rate", _SR_BASE, {
+        "--factor": "number", "--after": {**BAD_NUMBERS, "beyond": "1000"},
+        "--max-sample-time": {**BAD_NUMBERS, "below-dt": "0.0001", "beyond": "1000"},
+        "--progress": "choice", "--out": "path"})
+    cases += _opt_cases("antiwindup", _AW_BASE, {
+        "--u-max": BAD_NUMBERS, "--after": {**BAD_NUMBERS, "beyond": "1000"},
+        "--progress": "choice", "--out": "path"})
     cases += _opt_cases("montecarlo", _MC_BASE, {
         "--n": "number", "--spread": {**BAD_NUMBERS, "120%": "120%", "100%": "100%",
                                       "-5%": "-5%", "nan%": "nan%", "pct-only": "%",
@@ -723,7 +734,8 @@ def loader_cases_for_every_command() -> list[Case]:
         "hold-denormal": base_text().replace(b"hold = 0.001", b"hold = 5e-324")}
     argvs = {"paper": ("paper", "--scenario", "{scenario}", "--out", "{dir}/out"),
              "codegen": _GEN_BASE, "analyze": _ANA_BASE, "sweep": _SWEEP_BASE,
-             "montecarlo": _MC_BASE, "sensitivity": _SENS_BASE, "guarantee": _GUAR_BASE,
+             "montecarlo": _MC_BASE, "sample-rate": _SR_BASE,
+             "antiwindup": _AW_BASE, "sensitivity": _SENS_BASE, "guarantee": _GUAR_BASE,
              "tune": _TUNE_BASE, "fit": _FIT_BASE,
              "report": ("report", "--scenario", "{scenario}", "--out", "{dir}/out")}
     return [Case(f"loader-{cmd}-{label}", argv, body, timeout=60.0)
@@ -732,8 +744,15 @@ def loader_cases_for_every_command() -> list[Case]:
 
 def work_size_cases() -> list[Case]:
     """Inputs whose valid reading is huge work: each must be refused (exit 2) at once."""
-    def scen(**sim):
+    def held():
+        # the paper's schedule ends at 60 s: held, so that a long run meets the budget
+        # (the refusal these cases are about) rather than the reference coverage check
         doc = base_document()
+        doc["reference"]["hold_last"] = True
+        return doc
+
+    def scen(**sim):
+        doc = held()
         for k, v in sim.items():
             table, key = k.split("__")
             doc[table][key] = v
@@ -741,7 +760,8 @@ def work_size_cases() -> list[Case]:
     two = (2,)
     return [
         Case("size-dt-1e-9", (*_SIM_BASE, "--dt", "1e-9"), base_text(), expect=two),
-        Case("size-duration-1e12", (*_SIM_BASE, "--duration", "1e12"), base_text(), expect=two),
+        Case("size-duration-1e12", (*_SIM_BASE, "--duration", "1e12"), _dumps(held()),
+             expect=two),
         Case("size-scenario-duration-1e12", _SIMULATE, scen(simulation__duration=1e12),
              expect=two),
         Case("size-scenario-dt-denormal", _SIMULATE, scen(simulation__dt=5e-324), expect=two),

@@ -26,7 +26,7 @@ N_FAST = 260
 
 #: Commands whose valid run costs seconds to minutes (analyze compiles for ~1 min; guarantee
 #: and tune compile their closed-loop, IPOPT and gradient libraries on a cold cache).
-EXPENSIVE = ("analyze", "montecarlo", "sensitivity", "guarantee", "tune")
+EXPENSIVE = ("analyze", "montecarlo", "sensitivity", "guarantee", "tune", "sample-rate", "antiwindup")
 #: Accepted command lines of EXPENSIVE commands kept (seeded sample, slow part) per command.
 N_EXPENSIVE_VALID = 1
 

@@ -48,7 +48,7 @@ EXIT_STATUSES = {0: "done", 1: "diverged, integrator failed, or a check/study fo
 
 #: The subcommands, in the order ``dsclab --help`` lists them; each is the module of that name.
 COMMANDS = ("simulate", "paper", "check", "codegen", "analyze", "complexity", "report", "sweep",
-            "sensitivity", "montecarlo", "guarantee", "tune", "fit")
+            "sensitivity", "montecarlo", "guarantee", "tune", "fit", "sample-rate", "antiwindup")
 
 _EPILOG = """\
 examples:
@@ -74,6 +74,9 @@ examples:
   dsclab tune --certified                 gains for which Theorem 1 says something
   dsclab fit --out out/fit                infer delta1, delta2, x2f(0), ... from Fig. 2 and Fig. 3
   dsclab fit --release gamma4=20%         does one misprinted constant explain the rest?
+  dsclab simulate --scenario figure8      a figure-8 (lemniscate); also waypoints, or your own path
+  dsclab sample-rate --scenario paper     the slowest controller rate within 1.5 x the continuous error
+  dsclab antiwindup --u-max 12 24         u_max 12 V / 24 V: tracking with and without frozen adaptation
   dsclab simulate --help                  options of one command
 
 exit status: 0 done, 1 diverged / integrator failed / a check failed, 2 bad input
@@ -83,7 +86,7 @@ exit status: 0 done, 1 diverged / integrator failed / a check failed, 2 bad inpu
 
 
 def _command(name: str):
-    return importlib.import_module(f"{__name__}.{name}")
+    return importlib.import_module(f"{__name__}.{name.replace('-', '_')}")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -16,8 +16,8 @@ import sys
 from pathlib import Path
 
 from ...design.outdir import prepare_output_dir
-from ...design.scenario import Scenario
-from .args import HelpFormatter, add_run_options, number, positive_float
+from .args import (HelpFormatter, add_run_options, number, positive_float,
+                   scenario_from_args)
 
 __all__ = ["add_parser", "run"]
 
@@ -101,7 +101,7 @@ def run(args) -> int:
     if point != "reached" and args.at is not None:
         return _error(f"--at: applies to --point reached, not to "
                       f"{'--ahat-frozen' if point == 'given' else '--point ' + point}")
-    scenario = Scenario.load(args.scenario)
+    scenario = scenario_from_args(args, ignores="dsclab analyze")
     if scenario.controller.kind != "dsc":
         return _error(f"--scenario: analyze linearizes the DSC closed loop; the scenario's "
                       f"controller.kind is {scenario.controller.kind!r}")

@@ -21,6 +21,7 @@ import sys
 from typing import Callable
 
 __all__ = ["Parser", "HelpFormatter", "add_scenario_option", "add_run_options",
+           "check_scenario_reference", "scenario_from_args",
            "add_budget_options", "number", "positive_int", "nonneg_int", "positive_float",
            "nonneg_float", "size", "seconds", "wants_progress"]
 
@@ -80,8 +81,88 @@ def add_scenario_option(p: argparse.ArgumentParser, *, budget: bool = True) -> N
     p.add_argument("--scenario", default="paper", metavar="paper|FILE.toml",
                    help="built-in scenario (%s) or a scenario TOML file"
                         % ", ".join(BUILTIN_SCENARIOS))
+    p.add_argument("--allow", action="store_true",
+                   help="run a path reference that fails Assumption 3 along the path (v_r <= 0, "
+                        "or |omega_r| above reference.omega_max), with a warning on stderr "
+                        "instead of exit 2")
     if budget:
         add_budget_options(p)
+
+
+def check_scenario_reference(scenario, args, *, stderr=None):
+    """Assumption 3 along a path reference over the run (:mod:`dsclab.design.reference_check`).
+
+    A failing path raises :class:`~dsclab.design.reference_check.PathAssumptionError`
+    (a ScenarioError: exit 2 with its one line) unless ``args.allow``; then the
+    line is printed on ``stderr`` as a warning and the scenario is returned.
+    A speed schedule (``kind = "segments"``) is exempt.
+
+    Examples
+    --------
+    >>> import io
+    >>> from types import SimpleNamespace
+    >>> from dsclab.design.scenario import Scenario
+    >>> from dsclab.design.paths import Lemniscate
+    >>> s = Scenario.load("figure8")
+    >>> check_scenario_reference(s, SimpleNamespace(allow=False)) is s
+    True
+    >>> fast = s.replace(reference=Lemniscate(a=2.0, period=10.0, center=(2.0, 2.0)))
+    >>> check_scenario_reference(fast, SimpleNamespace(allow=False))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    dsclab.design.reference_check.PathAssumptionError: reference: |omega_r| = ... (--allow runs it anyway)
+    >>> err = io.StringIO()
+    >>> check_scenario_reference(fast, SimpleNamespace(allow=True), stderr=err) is fast
+    True
+    >>> err.getvalue().startswith("dsclab: warning: reference: |omega_r|")
+    True
+    """
+    from ...design.reference_check import PathAssumptionError, check_reference
+    result = check_reference(scenario.reference, scenario.simulation.duration)
+    if result.ok:
+        return scenario
+    if not getattr(args, "allow", False):
+        raise PathAssumptionError(result, hint="--allow runs it anyway")
+    print(f"dsclab: warning: {result.message} (running it: --allow)",
+          file=sys.stderr if stderr is None else stderr)
+    return scenario
+
+
+def scenario_from_args(args, *, ignores: str | None = None):
+    """The scenario of ``--scenario``, its path reference checked (:func:`check_scenario_reference`).
+
+    ``ignores``: the command's name when its study models neither actuator limits
+    nor a sampled-data controller (the linearization, Theorem 1, the tuner, the fit);
+    a scenario that sets them then gets a one-line warning saying so.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> scenario_from_args(SimpleNamespace(scenario="figure8", allow=False)).name
+    'figure8'
+    """
+    from ...design.scenario import Scenario
+    scenario = check_scenario_reference(Scenario.load(args.scenario), args)
+    if ignores:
+        _warn_ignored(scenario, ignores)
+    return scenario
+
+
+#: What a study leaves out of the scenario, by the scenario feature: the warning's wording.
+_IGNORED = {"actuator": ("[actuator] limits", lambda s: s.actuator.active),
+            "sampled": ("sampled-data controller (controller.sample_time)",
+                        lambda s: s.controller.sampled.enabled)}
+
+
+def _warn_ignored(scenario, what: str) -> None:
+    """Warn (one line) when the scenario has a feature the command's study leaves out."""
+    import warnings
+
+    from ...design.errors import DsclabWarning
+    left = [label for label, has in _IGNORED.values() if has(scenario)]
+    if left:
+        warnings.warn(DsclabWarning(f"{what} studies the loop without the scenario's "
+                                    + " and ".join(left)), stacklevel=3)
 
 
 def add_budget_options(p: argparse.ArgumentParser) -> None:

@@ -15,8 +15,8 @@ import sys
 from pathlib import Path
 
 from ...design.outdir import prepare_output_dir
-from ...design.scenario import Scenario
 from ...design.usertext import one_line
+from .args import scenario_from_args
 
 __all__ = ["add_parser", "run"]
 
@@ -65,7 +65,7 @@ def run(args) -> int:
     import hashlib
 
     from ...design.codegen import FileExistsInOutput, render, write
-    scenario = Scenario.load(args.scenario)
+    scenario = scenario_from_args(args)
     prepare_output_dir(args.out)   # a file or an unwritable DIR: OutputError, exit 2
     gen = render(scenario, gains=args.gains, real=args.real,
                  discretization=args.discretization, int_type=args.int,
@@ -89,6 +89,15 @@ def run(args) -> int:
           f"({st['transcendental']} transcendental), no heap, no work arrays; "
           + ("xc may be updated in place (res[1] == arg[4])" if gen.stats["in_place"]
              else "xc_next must not alias xc"))
+    lim = scenario.actuator
+    if lim.u_max is not None:
+        print(f"  actuator limits compiled in: u clamped to ±({lim.u_max[0]:g}, {lim.u_max[1]:g}) V"
+              + ("; ahat frozen while clamped (freeze_adaptation)" if lim.freeze_adaptation
+                 else "") + " (dsc_controller.h says so)")
+    if lim.i_max is not None:
+        print(f"  current limit i_max = ({lim.i_max[0]:g}, {lim.i_max[1]:g}) A: the drive's, not "
+              "in the controller" + (" (modelled in plant_rhs)" if args.with_plant or args.harness
+                                     else ""))
     given = [f"initial.{k}" for k in ("x2f", "x3f") if getattr(scenario.initial, k) is not None]
     print("  start it with dsc_controller_init (xc(0) of (16), (23))"
           + (f"; this scenario sets {' and '.join(given)}: set xc[0..3] after the call "

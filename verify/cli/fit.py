@@ -7,10 +7,10 @@ import sys
 from pathlib import Path
 
 from ...design.outdir import prepare_output_dir
-from ...design.scenario import Scenario
 from ..studies.fit import OUTPUT_FILES, fit, load_hypotheses, parse_release
 from ..studies.fit.hypotheses import DEFAULT_FILE
-from .args import add_scenario_option, nonneg_int, positive_float, positive_int, wants_progress
+from .args import (add_scenario_option, nonneg_int, positive_float, positive_int,
+                   scenario_from_args, wants_progress)
 
 __all__ = ["add_parser", "run"]
 
@@ -82,7 +82,7 @@ def run(args) -> int:
     """
     release = parse_release(args.release)
     hypotheses = None if args.hypotheses is None else load_hypotheses(args.hypotheses)
-    scenario = Scenario.load(args.scenario)
+    scenario = scenario_from_args(args, ignores="dsclab fit")
     prepare_output_dir(args.out, force=args.force, owned=OUTPUT_FILES, what="a fit")
     result = fit(scenario, release=release, hypotheses=hypotheses, starts=args.starts,
                  seed=args.seed, screen=args.screen, max_evaluations=args.max_evaluations,

@@ -21,13 +21,8 @@ import math
 from pathlib import Path
 
 from ...design.outdir import prepare_output_dir
-from .args import (
-    add_scenario_option,
-    nonneg_int,
-    number,
-    positive_int,
-    wants_progress,
-)
+from .args import (add_scenario_option, nonneg_int, number, positive_int, scenario_from_args,
+                   wants_progress)
 
 __all__ = ["add_parser", "run", "MU_MIN"]
 
@@ -69,9 +64,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     """Run ``dsclab guarantee`` for parsed ``args``; returns the exit status (0: it ran)."""
-    from ...design.scenario import Scenario
     from ..studies.guarantee import guarantee
-    scenario = Scenario.load(args.scenario)
+    scenario = scenario_from_args(args, ignores="dsclab guarantee")
     if args.out is not None:   # claimed before the work: a bad --out costs nothing
         prepare_output_dir(args.out)
     g = guarantee(scenario, mu=args.mu, starts=args.starts, seed=args.seed,

@@ -7,11 +7,10 @@ import math
 from pathlib import Path
 
 from ...design.errors import ScenarioError
-from ...design.scenario import Scenario
 from ..sim.budget import check_window
 from ..sim.metrics import MetricOptions
 from ..studies.montecarlo import montecarlo, parse_spread
-from .args import add_scenario_option, number, wants_progress
+from .args import add_scenario_option, number, scenario_from_args, wants_progress
 
 __all__ = ["add_parser", "run"]
 
@@ -72,7 +71,7 @@ def run(args) -> int:
     Bad input raises :class:`~dsclab.design.errors.ScenarioError` (``main``
     reports it in one line with status 2).
     """
-    scenario = Scenario.load(args.scenario)
+    scenario = scenario_from_args(args)
     progress = wants_progress(args)
     t0 = check_window(scenario.simulation.duration, getattr(args, "t0", MetricOptions().t0),
                       scenario.simulation.dt, field="--t0")

@@ -12,8 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ...design.scenario import Scenario
-from .args import add_run_options, wants_progress
+from .args import add_run_options, scenario_from_args, wants_progress
 
 __all__ = ["add_parser", "run"]
 
@@ -49,7 +48,7 @@ def _jobs(text: str) -> int:
 def run(args) -> int:
     """Run the subcommand for parsed ``args``; returns the exit status."""
     from ..paper import run_paper
-    scenario = Scenario.load(args.scenario)
+    scenario = scenario_from_args(args)
     result = run_paper(scenario, args.out, progress=wants_progress(args), jobs=args.jobs)
     print(result.report())
     return 0

@@ -7,7 +7,6 @@ from pathlib import Path
 
 from ...design.errors import ScenarioError
 from ...design.outdir import prepare_output_dir
-from ...design.scenario import Scenario
 from ..sim.budget import check_window
 from ..sim.metrics import MetricOptions
 from ..studies.sensitivity import (
@@ -17,13 +16,8 @@ from ..studies.sensitivity import (
     global_sensitivity,
     local_sensitivity,
 )
-from .args import (
-    add_scenario_option,
-    nonneg_float,
-    nonneg_int,
-    positive_int,
-    wants_progress,
-)
+from .args import (add_scenario_option, nonneg_float, nonneg_int, positive_int, scenario_from_args,
+                   wants_progress)
 
 __all__ = ["add_parser", "run"]
 
@@ -83,7 +77,7 @@ def run(args) -> int:
     prints it in one line, status 2); a diverged run raises
     :class:`~dsclab.verify.sim.errors.DivergenceError` (status 1).
     """
-    scenario = Scenario.load(args.scenario)
+    scenario = scenario_from_args(args)
     progress = wants_progress(args)
     t0 = check_window(scenario.simulation.duration, getattr(args, "t0", MetricOptions().t0),
                       scenario.simulation.dt, field="--t0")

@@ -15,7 +15,8 @@ from pathlib import Path
 
 from ...design.errors import ScenarioError
 from ...design.scenario import Scenario
-from .args import add_run_options, nonneg_int, positive_float, wants_progress
+from .args import (add_run_options, check_scenario_reference, nonneg_int, positive_float,
+                   wants_progress)
 
 __all__ = ["add_parser", "run", "load_scenario"]
 
@@ -69,7 +70,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def load_scenario(args) -> Scenario:
-    """The scenario of ``--scenario`` with the run options of the command line applied."""
+    """The scenario of ``--scenario`` with the run options of the command line applied.
+
+    A path reference is then checked over the run's duration
+    (:func:`~dsclab.verify.cli.args.check_scenario_reference`: exit 2 when it
+    fails Assumption 3 along the path, a warning with ``--allow``).
+    """
     scenario = Scenario.load(args.scenario)
     if getattr(args, "noise", None) is not None:
         scenario = scenario.with_noise(args.noise == "on")
@@ -88,9 +94,11 @@ def load_scenario(args) -> Scenario:
         try:
             scenario = scenario.with_simulation(**changes)
         except ScenarioError as exc:  # e.g. --dt larger than --duration
+            if not exc.field.startswith("simulation."):   # e.g. a reference ending earlier
+                raise
             raise ScenarioError(f"--{exc.field.split('.')[-1]}", exc.expected,
                                 changes.get(exc.field.split(".")[-1])) from None
-    return scenario
+    return check_scenario_reference(scenario, args)
 
 
 def run(args) -> int:

@@ -12,7 +12,6 @@ from typing import Sequence
 
 from ...design.errors import ScenarioError
 from ...design.params import PhysicalParams
-from ...design.scenario import Scenario
 from ..studies.sweep import (
     Axis,
     DaskMissingError,
@@ -23,14 +22,8 @@ from ..studies.sweep import (
     parse_axis,
     run_sweep,
 )
-from .args import (
-    Parser,
-    add_scenario_option,
-    nonneg_float,
-    positive_float,
-    positive_int,
-    wants_progress,
-)
+from .args import (Parser, add_scenario_option, nonneg_float, positive_float, positive_int,
+                   scenario_from_args, wants_progress)
 
 __all__ = ["add_parser", "run", "command_line", "main"]
 
@@ -147,7 +140,7 @@ def run(args) -> int:
     """
     progress = wants_progress(args)
     try:
-        scenario = Scenario.load(args.scenario)
+        scenario = scenario_from_args(args)
         if getattr(args, "noise", None) is not None:
             scenario = scenario.with_noise(args.noise == "on")
         if getattr(args, "duration", None) is not None:

@@ -9,17 +9,10 @@ from pathlib import Path
 from ...design.errors import ScenarioError
 from ...design.outdir import prepare_output_dir
 from ...design.params import Gains
-from ...design.scenario import Scenario
 from ..sim.budget import check_window
 from ..studies.tune import DEFAULT_VARY, OBJECTIVES, TuneInfeasibleError, tune
-from .args import (
-    add_scenario_option,
-    nonneg_float,
-    nonneg_int,
-    positive_float,
-    positive_int,
-    wants_progress,
-)
+from .args import (add_scenario_option, nonneg_float, nonneg_int, positive_float, positive_int,
+                   scenario_from_args, wants_progress)
 
 __all__ = ["add_parser", "run"]
 
@@ -106,7 +99,7 @@ def run(args) -> int:
     if args.objective not in OBJECTIVES:
         raise ScenarioError("--objective", "a metric of " + ", ".join(OBJECTIVES), args.objective)
     vary = _vary(args)
-    scenario = Scenario.load(args.scenario)
+    scenario = scenario_from_args(args, ignores="dsclab tune")
     if args.t0 is not None:
         check_window(scenario.simulation.duration, args.t0, scenario.simulation.dt, field="--t0")
     prepare_output_dir(args.out)   # claimed before the work

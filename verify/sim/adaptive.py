@@ -286,15 +286,24 @@ def adaptive_for(scenario, *, chunk: int, force_vm: bool = False,
     >>> integ.chunk_fn.size_out(0), integ.method
     ((18, 10), 'dop853')
     """
-    return _for(scenario.reference, scenario.controller, int(chunk), bool(force_vm), method)
+    limits = scenario.actuator if scenario.actuator.active else None
+    return _for(scenario.reference, scenario.controller, int(chunk), bool(force_vm), method,
+                limits)
 
 
 @lru_cache(maxsize=8)
-def _for(schedule, controller, chunk: int, force_vm: bool, method: str) -> AdaptiveIntegrator:
+def _for(schedule, controller, chunk: int, force_vm: bool, method: str,
+         limits=None) -> AdaptiveIntegrator:
     from ...design.functions import closed_loop_function
     tag = f"adaptive{chunk}" + ("" if controller is None or controller.kind == "dsc"
-                                else f"_{controller.kind}")
-    return AdaptiveIntegrator.build(closed_loop_function(schedule, controller), chunk=chunk,
+                                else f"_{controller.kind}") + ("" if limits is None else "_limits")
+    # Actuator limits put kinks (the clamp, the current limit) and switches (the freeze
+    # factor) into the right-hand side.  The error estimate sees the kink as a large
+    # local error, rejects and shrinks the step until the crossing is resolved to
+    # rtol/atol, and grows the step again after it: no event location is needed, at the
+    # cost of some rejected steps per crossing (meta["step_statistics"]["rejected"]).
+    return AdaptiveIntegrator.build(closed_loop_function(schedule, controller, limits=limits),
+                                    chunk=chunk,
                                     jumps=[j[0] for j in schedule.jumps()], tag=tag,
                                     force_vm=force_vm, method=method)
 

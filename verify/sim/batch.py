@@ -43,7 +43,7 @@ import numpy as np
 from ...design.compile import compiled
 from ...design.functions import N_P, N_X
 from ...design.initial import initial_state
-from ...design.scenario import BATCH_INTEGRATORS, Scenario
+from ...design.scenario import Scenario
 from .budget import STEP_FIELD, check_memory, check_study
 from .metrics import (
     _A,
@@ -84,26 +84,27 @@ def chunk_size(n_steps: int, *, target: int = 1000) -> int:
     return 1
 
 
-def _fused_step(schedule, controller, K: int) -> ca.Function:
+def _fused_step(schedule, controller, K: int, limits=None) -> ca.Function:
     """``step_metrics(Z[18+N_ACC], q, e, mp) -> Z_next``: one RK4 step and its metric update (SX)."""
-    step = Rollout.build(schedule, chunk=K, controller=controller, force_vm=True).step_fn
+    step = Rollout.build(schedule, chunk=K, controller=controller, force_vm=True,
+                         limits=limits).step_fn
     Z = ca.SX.sym("Z", N_X + N_ACC)
     q = ca.SX.sym("q", N_P + 1)
     e = ca.SX.sym("e", 3)
     mp = ca.SX.sym("mp", 3)
     X_next, Y = step(Z[:N_X], q, e)
-    a_next = accumulator_step()(Z[N_X:], X_next, Y, e[0], q[N_P], mp)
+    a_next = accumulator_step(limits)(Z[N_X:], X_next, Y, e[0], q[N_P], mp)
     return ca.Function("step_metrics", [Z, q, e, mp], [ca.vertcat(X_next, a_next)],
                        {"cse": True})
 
 
-def _chunk_metrics_fn(schedule, controller, K: int) -> ca.Function:
+def _chunk_metrics_fn(schedule, controller, K: int, limits=None) -> ca.Function:
     """``chunk(X0, a0, q, E[3×K], mp) -> (X_end, a_end)``: K RK4 steps and their metrics.
 
     One SX function advances the state and the accumulator together, so the
     samples never leave registers (no K-column trajectory is stored).
     """
-    fused = _fused_step(schedule, controller, K)
+    fused = _fused_step(schedule, controller, K, limits)
     Z0 = ca.MX.sym("Z0", N_X + N_ACC)
     qm = ca.MX.sym("q", N_P + 1)
     E = ca.MX.sym("E", 3, K)
@@ -116,19 +117,23 @@ def _chunk_metrics_fn(schedule, controller, K: int) -> ca.Function:
 
 
 @lru_cache(maxsize=8)
-def compiled_chunk(schedule, controller, K: int, *, adjoints: tuple = ()) -> ca.Function:
+def compiled_chunk(schedule, controller, K: int, *, adjoints: tuple = (),
+                   limits=None) -> ca.Function:
     """The compiled chunk (rollout + metrics, ``K`` steps) of ``schedule`` and ``controller``.
 
     ``adjoints`` lists numbers of reverse directions whose derivative functions
     (``adj<n>_chunk_metrics``) are compiled into the same library, where
     ``casadi.external`` finds them for reverse-mode AD through whole runs.
     Each such adjoint re-integrates its chunk; the sensitivity study uses the
-    checkpointing :func:`compiled_gradient` instead.
+    checkpointing :func:`compiled_gradient` instead.  ``limits``
+    (:class:`~dsclab.design.limits.ActuatorLimits`, or None) clamps the loop
+    and counts the ``sat_u`` / ``sat_ia`` slots of the accumulator.
     """
-    fn = _chunk_metrics_fn(schedule, controller, K)
+    fn = _chunk_metrics_fn(schedule, controller, K, limits)
     functions = [fn] + [fn.reverse(int(n)) for n in adjoints]
     tag = (f"chunk_metrics{K}" + "".join(f"_adj{int(n)}" for n in adjoints)
-           + ("" if controller is None or controller.kind == "dsc" else f"_{controller.kind}"))
+           + ("" if controller is None or controller.kind == "dsc" else f"_{controller.kind}")
+           + ("" if limits is None else "_limits"))
     return compiled(functions, tag=tag)["chunk_metrics"]
 
 
@@ -283,6 +288,9 @@ class BatchRunner:
         The same over ``segment_steps`` steps (about :data:`SEGMENT_SECONDS`, a whole
         number of chunks): :meth:`evaluate` advances a batch segment by segment and
         drops the runs that diverged (None when one segment is the whole run).
+    limits : ActuatorLimits or None
+        The actuator limits compiled into the loop (every scenario evaluated
+        must have them); :meth:`evaluate` then adds ``sat_u`` / ``sat_ia``.
     """
 
     n_steps: int
@@ -291,6 +299,7 @@ class BatchRunner:
     duration: float
     segment: ca.Function | None = None
     segment_steps: int = 0
+    limits: object = None
 
     @classmethod
     def for_scenario(cls, scenario: Scenario, *, adjoints: tuple = ()) -> "BatchRunner":
@@ -300,13 +309,14 @@ class BatchRunner:
         :func:`compiled_chunk`), for gradients through the whole run.
         """
         opts = scenario.simulation
-        if opts.integrator not in BATCH_INTEGRATORS or opts.discretization != "continuous":
+        if not scenario.batchable:
             raise ValueError("batched runs use the fixed-step RK4 rollout with the continuous "
                              "controller (simulation.integrator = 'rk4' or 'auto', "
-                             "discretization = 'continuous')")
+                             "discretization = 'continuous', no controller.sample_time)")
         check_study(scenario, 1, field=STEP_FIELD)   # one run's inputs, before any graph of them
+        limits = scenario.actuator if scenario.actuator.active else None
         return _runner(scenario.reference, scenario.controller, opts.n_steps, opts.duration,
-                       tuple(adjoints))
+                       tuple(adjoints), limits)
 
 
     def inputs(self, scenario: Scenario, options: MetricOptions | None = None) -> list:
@@ -341,7 +351,8 @@ class BatchRunner:
             a_end = np.asarray(a_end).reshape(N_ACC, n)
         else:
             a_end = self._segments(cols, workers)
-        return [finalize(a_end[:, j], duration=self.duration, t0=t0) for j in range(n)]
+        return [finalize(a_end[:, j], duration=self.duration, t0=t0, limits=self.limits)
+                for j in range(n)]
 
     def _segments(self, cols: list, workers: int) -> np.ndarray:
         """Final accumulators of the runs ``cols``, advanced segment by segment.
@@ -373,7 +384,8 @@ class BatchRunner:
 
 
 @lru_cache(maxsize=8)
-def _runner(schedule, controller, n: int, duration: float, adjoints: tuple) -> BatchRunner:
+def _runner(schedule, controller, n: int, duration: float, adjoints: tuple,
+            limits=None) -> BatchRunner:
     """The :class:`BatchRunner` of one schedule, controller and horizon, built once.
 
     Studies call :meth:`BatchRunner.for_scenario` once per batch of runs (a Remark 5
@@ -381,7 +393,7 @@ def _runner(schedule, controller, n: int, duration: float, adjoints: tuple) -> B
     so the mapped (threaded) copies of it in :func:`_mapped` are built once per size.
     """
     K = chunk_size(n)
-    chunk = compiled_chunk(schedule, controller, K, adjoints=adjoints)
+    chunk = compiled_chunk(schedule, controller, K, adjoints=adjoints, limits=limits)
     n_chunks = n // K
     # a segment of about SEGMENT_SECONDS, a whole number of chunks that tiles the run
     # (none when the best divisor is under half of that: many tiny segments cost more)
@@ -390,7 +402,7 @@ def _runner(schedule, controller, n: int, duration: float, adjoints: tuple) -> B
     segment = (None if per >= n_chunks or 2 * per < target
                else _chunks_run(chunk, per, K, "segment"))
     return BatchRunner(n, K, _chunks_run(chunk, n_chunks, K, "run"), duration, segment,
-                       per * K)
+                       per * K, limits)
 
 
 def _chunks_run(chunk: ca.Function, n_chunks: int, K: int, name: str) -> ca.Function:

@@ -339,7 +339,9 @@ def check_trace(scenario) -> int:
     >>> s = Scenario.load('paper')
     >>> check_trace(s)
     60000
-    >>> check_trace(s.with_simulation(duration=1e12))  # doctest: +ELLIPSIS
+    >>> import dataclasses   # a schedule held after its end covers any duration
+    >>> held = s.replace(reference=dataclasses.replace(s.reference, hold_last=True))
+    >>> check_trace(held.with_simulation(duration=1e12))  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     dsclab.design.errors.BudgetError: simulation.dt/duration (--dt, --duration): expected a trace of at most 2 GiB, got 2.76e+05 TiB...

@@ -236,12 +236,15 @@ def compiled_rhs(scenario: Scenario, *, force_vm: bool = False) -> tuple[ca.Func
     >>> f.name_in(), f.size1_in(2)
     (['s', 'X', 'q'], 43)
     """
-    return _rhs(scenario.reference, scenario.controller, force_vm)
+    limits = scenario.actuator if scenario.actuator.active else None
+    return _rhs(scenario.reference, scenario.controller, force_vm, limits)
 
 
 @lru_cache(maxsize=8)
-def _rhs(schedule, controller, force_vm: bool) -> tuple[ca.Function, bool]:
-    f = closed_loop_function(schedule, controller)
+def _rhs(schedule, controller, force_vm: bool, limits=None) -> tuple[ca.Function, bool]:
+    # with actuator limits the right-hand side has kinks (the clamp) and switches (the
+    # freeze factor, the current limit); CVODES's error test shortens the step there
+    f = closed_loop_function(schedule, controller, limits=limits)
     n_p = f.size1_in(2)
     s, X, q = ca.SX.sym("s"), ca.SX.sym("X", N_X), ca.SX.sym("q", n_p + 4)
     length, t0 = q[n_p + 2], q[n_p + 3]

@@ -30,6 +30,16 @@ A run is judged by (:data:`METRICS`, in this order):
     1 when a state became non-finite or exceeded the bound (``max_abs``), else 0;
     ``diverged_time`` is when (NaN if never).
 
+With actuator limits (:class:`~dsclab.design.limits.ActuatorLimits`), and only
+then, two more (:data:`LIMIT_METRICS`, the keys that limit is set for):
+
+``sat_u``
+    the fraction of the run with either wheel's applied voltage at its limit
+    (|u_i| ≥ u_max,i·(1 − 1e-9), :mod:`dsclab.verify.sim.limits`): the
+    saturated fraction;
+``sat_ia``
+    the same for the armature currents at i_max (relative tolerance 1e-6).
+
 The accumulator :func:`accumulator_step` advances over one sample
 (``Y_k`` at ``t_k``, and ``X_{k+1}``, the state after the step), so the same
 definition serves a recorded :class:`~dsclab.verify.sim.trace.Trace`
@@ -67,7 +77,7 @@ import numpy as np
 
 from ...design.functions import N_X, N_Y, X_LAYOUT, Y_LAYOUT
 
-__all__ = ["METRICS", "SMOOTH_METRICS", "UNITS", "PEAK_TIMES", "CONSTANT_RTOL", "MetricOptions",
+__all__ = ["METRICS", "LIMIT_METRICS", "limit_metrics", "SMOOTH_METRICS", "UNITS", "PEAK_TIMES", "CONSTANT_RTOL", "MetricOptions",
            "accumulator_step", "N_ACC", "initial_accumulator", "finalize", "trace_metrics",
            "Constant", "constant_metrics", "axis_label", "with_unit", "position_error"]
 
@@ -76,6 +86,8 @@ METRICS = ("rms_S11", "rms_S12", "rms_Sbar13", "max_S11", "max_S12", "max_Sbar13
            "settle_time", "max_u", "t_max_u", "max_u_late", "t_max_u_late", "energy",
            "max_ia", "t_max_ia", "max_ia_late", "t_max_ia_late", "ahat1", "ahat2", "ahat3",
            "ahat4", "diverged", "diverged_time")
+#: Metrics of the actuator limits, reported only for a scenario that sets that limit.
+LIMIT_METRICS = ("sat_u", "sat_ia")
 #: Peak metric → the metric holding the time it occurs.
 PEAK_TIMES = {"max_u": "t_max_u", "max_u_late": "t_max_u_late", "max_ia": "t_max_ia",
               "max_ia_late": "t_max_ia_late"}
@@ -88,7 +100,8 @@ UNITS = {"rms_S11": "m", "rms_S12": "m", "rms_Sbar13": "rad", "max_S11": "m", "m
          "max_Sbar13": "rad", "settle_time": "s", "max_u": "V", "t_max_u": "s",
          "max_u_late": "V", "t_max_u_late": "s", "energy": "V²·s", "max_ia": "A",
          "t_max_ia": "s", "max_ia_late": "A", "t_max_ia_late": "s", "ahat1": "", "ahat2": "",
-         "ahat3": "", "ahat4": "", "diverged": "", "diverged_time": "s"}
+         "ahat3": "", "ahat4": "", "diverged": "", "diverged_time": "s", "sat_u": "",
+         "sat_ia": ""}
 #: Default relative tolerance of :func:`constant_metrics`: a spread (max − min) at most this
 #: fraction of the largest |value| counts as no variation (round-off is ~1e-15 relative).
 CONSTANT_RTOL = 1e-9
@@ -98,8 +111,9 @@ _A = {"s2": slice(0, 3), "m": slice(3, 6), "last_out": slice(6, 7), "umax": slic
       "energy": slice(8, 9), "iamax": slice(9, 10), "ahat": slice(10, 14),
       "bad": slice(14, 15), "t_bad": slice(15, 16), "t_umax": slice(16, 17),
       "umax_late": slice(17, 18), "t_umax_late": slice(18, 19), "t_iamax": slice(19, 20),
-      "iamax_late": slice(20, 21), "t_iamax_late": slice(21, 22)}
-N_ACC = 22
+      "iamax_late": slice(20, 21), "t_iamax_late": slice(21, 22), "sat_u": slice(22, 23),
+      "sat_ia": slice(23, 24)}
+N_ACC = 24
 
 
 @dataclass(frozen=True)
@@ -127,9 +141,37 @@ class MetricOptions:
         return np.array([self.t0, self.band, self.max_abs], dtype=float)
 
 
-@lru_cache(maxsize=1)
-def accumulator_step() -> ca.Function:
-    """``acc(a[22], X_next[18], Y[17], t, dt, mp[3]) -> a_next``: one sample of every metric.
+def limit_metrics(limits) -> tuple[str, ...]:
+    """The :data:`LIMIT_METRICS` that ``limits`` (ActuatorLimits or None) gives information on.
+
+    Examples
+    --------
+    >>> from dsclab.design.limits import ActuatorLimits
+    >>> limit_metrics(None), limit_metrics(ActuatorLimits(u_max=(12, 12)))
+    ((), ('sat_u',))
+    """
+    if limits is None:
+        return ()
+    return tuple(name for name, v in zip(LIMIT_METRICS, (limits.u_max, limits.i_max))
+                 if v is not None)
+
+
+def _bounds(limits) -> tuple:
+    """(u_max, i_max) thresholds of "at the limit" for the accumulator; inf when not set."""
+    from .limits import CURRENT_RTOL, VOLTAGE_RTOL
+    out = []
+    for vec, rtol in ((None if limits is None else limits.u_max, VOLTAGE_RTOL),
+                      (None if limits is None else limits.i_max, CURRENT_RTOL)):
+        out.append((np.inf, np.inf) if vec is None else tuple(float(v) * (1 - rtol) for v in vec))
+    return tuple(out)
+
+
+def accumulator_step(limits=None) -> ca.Function:
+    """``acc(a[24], X_next[18], Y[17], t, dt, mp[3]) -> a_next``: one sample of every metric.
+
+    ``limits`` (:class:`~dsclab.design.limits.ActuatorLimits`) sets the
+    thresholds of the ``sat_u``, ``sat_ia`` slots (compiled-in constants; without
+    a limit they never count).
 
     ``Y`` (the controller's outputs, u among them) belongs to ``t``, the state
     ``X_next`` (the currents among them) to ``t + dt``: the late windows and
@@ -141,6 +183,11 @@ def accumulator_step() -> ca.Function:
     >>> accumulator_step().name_in()
     ['a', 'X_next', 'Y', 't', 'dt', 'mp']
     """
+    return _accumulator_step(_bounds(limits))
+
+
+@lru_cache(maxsize=8)
+def _accumulator_step(bounds: tuple) -> ca.Function:
     a = ca.SX.sym("a", N_ACC)
     X = ca.SX.sym("X_next", N_X)
     Y = ca.SX.sym("Y", N_Y)
@@ -172,8 +219,13 @@ def accumulator_step() -> ca.Function:
                           ca.fmax(ca.mmax(ca.fabs(X)), ca.mmax(ca.fabs(Y))) > bound)
     bad = ca.fmax(a[_A["bad"]], now_bad)
     t_bad = ca.if_else(ca.logic_and(now_bad, a[_A["bad"]] == 0), t + dt, a[_A["t_bad"]])
+    (u1m, u2m), (i1m, i2m) = bounds
+    # a sample at a limit counts for its interval [t, t + dt) (u at t; the current at t is
+    # the previous sample's X_next: the current slot counts the state after the step)
+    sat_u = a[_A["sat_u"]] + dt * ca.logic_or(ca.fabs(u[0]) >= u1m, ca.fabs(u[1]) >= u2m)
+    sat_ia = a[_A["sat_ia"]] + dt * ca.logic_or(ca.fabs(ia[0]) >= i1m, ca.fabs(ia[1]) >= i2m)
     out = ca.vertcat(s2, m, last_out, umax, energy, iamax, ahat, bad, t_bad, t_umax,
-                     umax_late, t_umax_late, t_iamax, iamax_late, t_iamax_late)
+                     umax_late, t_umax_late, t_iamax, iamax_late, t_iamax_late, sat_u, sat_ia)
     return ca.Function("metrics_acc", [a, X, Y, t, dt, mp], [out],
                        ["a", "X_next", "Y", "t", "dt", "mp"], ["a_next"])
 
@@ -186,10 +238,10 @@ def _peak(a, slot: str, t_slot: str, value, t, *, when=None):
 
 
 @lru_cache(maxsize=8)
-def _compiled_accumulator(n: int) -> ca.Function:
+def _compiled_accumulator(n: int, limits=None) -> ca.Function:
     """:func:`accumulator_step` folded over ``n`` samples, compiled to C (cached on disk)."""
     from ...design.compile import compiled
-    fn = accumulator_step().mapaccum(f"acc_trace{n}", n)
+    fn = accumulator_step(limits).mapaccum(f"acc_trace{n}", n)
     return compiled([fn], tag=f"metrics_acc{n}")[fn.name()]
 
 
@@ -199,7 +251,7 @@ def initial_accumulator(X0) -> np.ndarray:
     Examples
     --------
     >>> initial_accumulator(np.zeros(18)).shape
-    (22,)
+    (24,)
     """
     a = np.zeros(N_ACC)
     a[_A["ahat"]] = np.asarray(X0, dtype=float)[X_LAYOUT["ahat"]]
@@ -208,8 +260,11 @@ def initial_accumulator(X0) -> np.ndarray:
     return a
 
 
-def finalize(a, *, duration: float, t0: float) -> dict:
+def finalize(a, *, duration: float, t0: float, limits=None) -> dict:
     """Metric name → value from a final accumulator (NaN metrics when diverged).
+
+    ``limits`` adds the :func:`limit_metrics` of those limits (fractions of
+    ``duration``), after :data:`METRICS`.
 
     Examples
     --------
@@ -225,6 +280,8 @@ def finalize(a, *, duration: float, t0: float) -> dict:
             one["t_umax_late"], one["energy"], one["iamax"], one["t_iamax"], one["iamax_late"],
             one["t_iamax_late"], *a[_A["ahat"]], one["bad"], one["t_bad"]]
     out = dict(zip(METRICS, (float(v) for v in vals)))
+    for name in limit_metrics(limits):
+        out[name] = float(one[name] / duration) if duration > 0 else float("nan")
     if out["diverged"]:
         for k in METRICS:
             if k not in ("diverged", "diverged_time"):
@@ -353,12 +410,20 @@ def _flat(v: np.ndarray, rtol: float, atol: float) -> bool:
     return bool(v.max() - v.min() <= rtol * np.max(np.abs(v)) + atol)
 
 
-def trace_metrics(trace, options: MetricOptions | None = None) -> dict:
+def trace_metrics(trace, options: MetricOptions | None = None, *, limits=None) -> dict:
     """The metrics of a recorded run (same definition as the batch runner).
 
     Sample k contributes ``Y`` at ``t_k`` and the state at ``t_{k+1}``, for
-    k = 0 .. N−2, exactly as the compiled rollout produces them.
+    k = 0 .. N−2, exactly as the compiled rollout produces them.  ``limits``
+    (the scenario's :class:`~dsclab.design.limits.ActuatorLimits`; default the
+    limits recorded in ``trace.meta["actuator"]``, if any) adds ``sat_u`` /
+    ``sat_ia`` for the limits that are set.
     """
+    if limits is None and trace.meta.get("actuator"):
+        from ...design.limits import ActuatorLimits
+        limits = ActuatorLimits.from_dict(trace.meta["actuator"])
+    if limits is not None and not limits.active:
+        limits = None
     opts = MetricOptions() if options is None else options
     t = np.asarray(trace.t)
     n = t.size - 1
@@ -369,10 +434,10 @@ def trace_metrics(trace, options: MetricOptions | None = None) -> dict:
                    trace.ahat])
     Y = np.vstack([trace.u, trace.S1, trace.S13, trace.S2, trace.S3, trace.xbar2, trace.xbar3,
                    trace.ref[3:6]])
-    acc = _compiled_accumulator(n)
+    acc = _compiled_accumulator(n, limits)
     a = acc(initial_accumulator(X[:, 0]), X[:, 1:], Y[:, :n], t[:n], dt, opts.vector())
     a_final = np.asarray(a)[:, -1]
-    return finalize(a_final, duration=float(t[-1] - t[0]), t0=opts.t0)
+    return finalize(a_final, duration=float(t[-1] - t[0]), t0=opts.t0, limits=limits)
 
 
 def position_error(row) -> float:

@@ -124,7 +124,7 @@ class Rollout:
     @classmethod
     def build(cls, schedule: Schedule, *, chunk: int = DEFAULT_CHUNK, force_vm: bool = False,
               discretization: str = "continuous", controller_lib: str | None = None,
-              controller=None, method: str = "rk4") -> "Rollout":
+              controller=None, method: str = "rk4", limits=None) -> "Rollout":
         """Build (or fetch from the cache) the compiled rollout of ``schedule``.
 
         Parameters
@@ -144,6 +144,13 @@ class Rollout:
         method
             ``"rk4"`` (:func:`rk4_step`) or ``"euler"`` (:func:`euler_step`,
             compiled under its own tag), for the continuous controller only.
+        limits
+            :class:`~dsclab.design.limits.ActuatorLimits` of the scenario
+            (``scenario.actuator``): the voltage clamp and frozen adaptation in
+            the controller, the current limit in the plant, on every path.  A
+            controller library brings its own clamp (the one it was generated
+            with); the plant's current limit is applied around it.  None or
+            no limit: the unlimited loop (the same cached build).
 
         Raises
         ------
@@ -162,9 +169,11 @@ class Rollout:
         if method != "rk4" and (discretization != "continuous" or controller_lib is not None):
             raise ValueError(f"method {method!r} integrates the continuous controller only "
                              "(a sampled-data controller runs with a plant integrated by rk4)")
+        if limits is not None and not limits.active:
+            limits = None
         return _build(schedule, chunk, force_vm, discretization,
                       None if controller_lib is None else str(controller_lib), controller,
-                      method)
+                      method, limits)
 
     def full(self, n_chunks: int) -> ca.Function:
         """The whole run as one Function: ``rollout(X0, q, E[3×(n_chunks·chunk)]) -> (X, Y)``.
@@ -187,17 +196,19 @@ class Rollout:
 
 @lru_cache(maxsize=8)
 def _build(schedule: Schedule, chunk: int, force_vm: bool, discretization: str,
-           controller_lib: str | None, controller, method: str) -> Rollout:
-    f = closed_loop_function(schedule, controller)
+           controller_lib: str | None, controller, method: str, limits=None) -> Rollout:
+    f = closed_loop_function(schedule, controller, limits=limits)
     if controller_lib is not None:
         from .controller_lib import load_controller_library
-        step = sampled_step_function(schedule, load_controller_library(controller_lib).step)
+        step = sampled_step_function(schedule, load_controller_library(controller_lib).step,
+                                     limits=limits)
     elif discretization == "continuous":
         step = euler_step(f) if method == "euler" else rk4_step(f)
     else:
         step = sampled_step_function(
             schedule, controller_step_function(discretization=discretization,
-                                               options=controller)).expand()
+                                               options=controller, limits=limits),
+            limits=limits).expand()
     X0 = ca.MX.sym("X0", N_X)
     q = ca.MX.sym("q", N_P + 1)
     E = ca.MX.sym("E", 3, chunk)
@@ -215,5 +226,7 @@ def _build(schedule: Schedule, chunk: int, force_vm: bool, discretization: str,
         tag += f"_{method}"
     if controller is not None and controller.kind != "dsc":
         tag += f"_{controller.kind}"
+    if limits is not None:  # the cache key hashes the source; the tag only names the entry
+        tag += "_limits"
     lib = compiled([chunk_fn, outputs], tag=tag, force_vm=force_vm)
     return Rollout(chunk, step, lib[chunk_name], lib["outputs"], f, lib, method)

@@ -166,7 +166,13 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
         scenario's (what :func:`dsclab.verify.studies.paper_data.compare` shifts
         the digitized curves by); the adaptive integrator adds
         ``meta["step_statistics"]`` (accepted and rejected steps, right-hand-side
-        evaluations, hard stops, rtol, atol).
+        evaluations, hard stops, rtol, atol).  With actuator limits
+        (``scenario.actuator``) every integrator runs the clamped loop, and
+        ``meta["actuator"]`` (the limits), ``meta["limits"]``
+        (:func:`~dsclab.verify.sim.limits.limit_activity`) and ``meta["notes"]``
+        (:attr:`~dsclab.design.scenario.Scenario.notes`) are added.  A
+        sampled-data scenario (``controller.sample_time``) is run by
+        :func:`dsclab.verify.sim.sampled.simulate_sampled`.
 
     Raises
     ------
@@ -180,11 +186,20 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
         sample.  Never reported as a divergence.
     ScenarioError
         For ``integrator = "adaptive"`` without a C compiler (or with ``force_vm``),
-        and for ``integrator = "euler"`` with ``controller_lib`` (a library is a
-        sampled-data controller, whose plant is integrated by RK4).
+        for ``integrator = "euler"`` with ``controller_lib`` (a library is a
+        sampled-data controller, whose plant is integrated by RK4), and for
+        ``controller_lib`` with a sampled-data scenario (``controller.sample_time``).
     """
     from .budget import check_trace
     check_trace(scenario)  # BudgetError before any array: see dsclab.verify.sim.budget
+    if scenario.controller.sampled.enabled:
+        if controller_lib is not None:
+            raise ScenarioError("controller.sample_time", "no value with --controller-lib (a "
+                                "controller library runs at the simulation step dt; the "
+                                "sampled-data simulation runs the generated step itself)",
+                                scenario.controller.sampled.sample_time)
+        from .sampled import simulate_sampled
+        return simulate_sampled(scenario, progress=progress, force_vm=force_vm)
     opts = scenario.simulation
     n, dt = opts.n_steps, opts.dt
     t = np.arange(n + 1) * dt
@@ -239,7 +254,8 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
         roll = Rollout.build(scenario.reference, chunk=chunk, force_vm=force_vm,
                              discretization=opts.discretization, controller_lib=controller_lib,
                              controller=scenario.controller,
-                             method="euler" if integrator == "euler" else "rk4")
+                             method="euler" if integrator == "euler" else "rk4",
+                             limits=scenario.actuator)
         binary, outputs = roll.binary, roll.outputs_fn
         if integrator in ("rk4", "euler"):
             native = roll.binary.native or controller_lib is not None
@@ -311,7 +327,13 @@ def simulate(scenario: Scenario, *, progress: bool = False, force_vm: bool = Fal
     meta["run_seconds"] = time.perf_counter() - t_run
     meta["setup_seconds"] = t_run - t0
     _add_stats(meta, stats, opts)
-    return _to_trace(t, X, Y, tau_d, meta)
+    trace = _to_trace(t, X, Y, tau_d, meta)
+    if scenario.actuator.active:
+        from .limits import limit_activity
+        meta["actuator"] = scenario.actuator.to_dict()
+        meta["limits"] = limit_activity(trace, scenario)
+        meta["notes"] = list(scenario.notes)
+    return trace
 
 
 def _add_stats(meta: dict, stats: dict, opts) -> None:

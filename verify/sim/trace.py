@@ -128,7 +128,10 @@ class Trace:
         ``t_max_abs_ia_late`` for the armature currents (A); ``final_ahat``; and
         the run's metadata (``figure_time_offset`` among it, s: the paper's
         figures are compared with this run at t + offset).  A peak's time is its first sample; with no sample
-        after ``t_settle`` the late values are None.  These are the metrics
+        after ``t_settle`` the late values are None.  A run with actuator limits
+        adds ``actuator`` (the limits), ``limits`` (where and how long each was
+        active, :func:`dsclab.verify.sim.limits.limit_activity`) and ``notes``
+        (Theorem 1 assumes no limits).  These are the metrics
         ``max_u``, ``max_u_late``, ``max_ia``, ``max_ia_late`` of
         :mod:`dsclab.verify.sim.metrics` up to which end samples count.
 
@@ -162,7 +165,7 @@ class Trace:
         for key in ("scenario", "integrator", "dt", "noise", "seed", "native", "compile_seconds",
                     "run_seconds", "duration", "discretization", "controller_lib", "controller",
                     "adaptation", "integrator_requested", "step_statistics",
-                    "figure_time_offset"):
+                    "figure_time_offset", "actuator", "limits", "notes"):
             if key in self.meta:
                 out[key] = self.meta[key]
         return out

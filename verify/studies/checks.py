@@ -47,6 +47,7 @@ CHECK_MODULES = (
     "dsclab.symbolic.dynamics",
     "dsclab.symbolic.lagrangian",
     "dsclab.symbolic.actuator",
+    "dsclab.symbolic.flatness",
     "dsclab.design.assumptions",
     "dsclab.symbolic.error_surfaces",
     "dsclab.symbolic.virtual_control",

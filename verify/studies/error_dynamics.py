@@ -94,14 +94,14 @@ class EquilibriumError(RuntimeError):
 
 
 def straight_line(v_r: float) -> Schedule:
-    """The schedule v_r(t) = ``v_r``, ω_r = 0 (one segment; its formula continues forever).
+    """The schedule v_r(t) = ``v_r``, ω_r = 0 (one segment, held after its end: v_r forever).
 
     Examples
     --------
     >>> straight_line(0.5).evaluate(123.0)
     (0.5, 0.0, 0.0)
     """
-    return Schedule((Segment(0.0, 1.0, v_offset=float(v_r)),))
+    return Schedule((Segment(0.0, 1.0, v_offset=float(v_r)),), hold_last=True)
 
 
 @lru_cache(maxsize=1)

@@ -225,6 +225,8 @@ def reference_speed_range(scenario: Scenario) -> tuple[float, float]:
     >>> reference_speed_range(Scenario.paper())
     (0.0, 0.5)
     """
+    from ...design.paths import require_segments
+    require_segments(scenario.reference, "the Theorem 1 study")
     lo, hi = math.inf, 0.0
     segs = scenario.reference.segments
     for i, s in enumerate(segs):

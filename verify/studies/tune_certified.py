@@ -125,6 +125,9 @@ def shifted_reference(scenario: Scenario, shift: float = 0.1) -> Scenario:
     ('paper-vr+0.1', [0.1, 0.6])
     """
     import dataclasses
+
+    from ...design.paths import require_segments
+    require_segments(scenario.reference, "the certified tuning (tune --certified)")
     segs = tuple(dataclasses.replace(g, v_offset=g.v_offset + shift)
                  for g in scenario.reference.segments)
     return scenario.replace(name=f"{scenario.name}-vr+{shift:g}",

@@ -4,10 +4,12 @@
 from __future__ import annotations
 
 import contextvars
+import dataclasses
 
 import numpy as np
 import pytest
 
+from dsclab.design.scenario import Scenario
 from dsclab.verify.cli import main
 from dsclab.verify.sim import budget
 
@@ -21,6 +23,13 @@ def _one_line(capsys, argv, needle, *, code=2):
     for n in ([needle] if isinstance(needle, str) else needle):
         assert n in err, err
     return err
+
+
+def _held_paper(tmp_path) -> str:
+    """A scenario file: the paper's, its schedule held after 60 s (any duration is covered)."""
+    s = Scenario.load("paper")
+    s = s.replace(reference=dataclasses.replace(s.reference, hold_last=True))
+    return str(s.save(tmp_path / "held.toml"))
 
 
 @pytest.fixture
@@ -60,7 +69,8 @@ def test_bad_budget_option_is_one_line(capsys, command, option, value):
     ["simulate", "--duration", "1e300", "--dt", "1e-300"],
 ])
 def test_simulate_refuses_huge_traces_before_allocating(capsys, tmp_path, no_arange, argv):
-    _one_line(capsys, [*argv, "--out", str(tmp_path / "o")], "--dt")
+    _one_line(capsys, [*argv, "--scenario", _held_paper(tmp_path), "--out", str(tmp_path / "o")],
+              "--dt")
 
 
 @pytest.mark.slow
@@ -74,7 +84,7 @@ def test_max_memory_raises_the_budget(capsys, tmp_path, small_default):
 
 def test_max_time_refuses_long_cvodes_runs(capsys, tmp_path, no_arange):
     argv = ["simulate", "--integrator", "cvodes", "--duration", "6000", "--max-memory", "4G",
-            "--max-time", "10m", "--out", str(tmp_path / "o")]
+            "--max-time", "10m", "--scenario", _held_paper(tmp_path), "--out", str(tmp_path / "o")]
     _one_line(capsys, argv, ["--max-time raises the budget", "about 1.67 h"])
 
 

@@ -70,3 +70,19 @@ def test_codegen_help_documents_int_and_casadi(capsys):
     for needle in ("--int {int64,int32}", "int32 = int32_t", "--casadi",
                    "casadi.Function.load without dsclab", "dsc_controller_init", "README.md"):
         assert needle in help_text, needle
+
+
+def test_codegen_of_a_limited_scenario_says_what_is_compiled_in(tmp_path, capsys):
+    from dsclab.design.limits import ActuatorLimits
+    from dsclab.design.scenario import Scenario
+    scen = tmp_path / "lim.toml"
+    Scenario.paper().replace(actuator=ActuatorLimits(u_max=(12.0, 12.0), i_max=(3.0, 3.0),
+                                                     freeze_adaptation=True)).to_toml(scen)
+    assert main(["codegen", "--scenario", str(scen), "--out", str(tmp_path / "c")]) == 0
+    out = capsys.readouterr().out
+    assert "u clamped to ±(12, 12) V; ahat frozen while clamped" in out
+    assert "current limit i_max = (3, 3) A: the drive's, not in the controller" in out
+    words = (tmp_path / "c" / "dsc_controller.h").read_text().split()
+    assert "u_max = (12.0, 12.0) V" in " ".join(w for w in words if w != "*")
+    assert main(["codegen", "--out", str(tmp_path / "p")]) == 0
+    assert "actuator limits" not in capsys.readouterr().out

@@ -44,6 +44,10 @@ def _commands(tiny: str) -> dict[str, list[str]]:
                  "--progress", "off"],
         "fit": ["fit", "--scenario", tiny, "--starts", "1", "--screen", "1",
                 "--max-evaluations", "1", "--progress", "off"],
+        "sample-rate": ["sample-rate", "--scenario", tiny, "--after", "0.1",
+                        "--max-sample-time", "0.002", "--progress", "off"],
+        "antiwindup": ["antiwindup", "--scenario", tiny, "--u-max", "12", "--after", "0.1",
+                       "--progress", "off"],
         "check": ["check", "--only", "eq36", "--progress", "off"],   # --out is a FILE
     }
 

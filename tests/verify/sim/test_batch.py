@@ -9,6 +9,7 @@ also fed the checkpoints in forward order, which must give a different (wrong) a
 the comparison can fail.
 """
 
+import dataclasses
 import numpy as np
 import pytest
 from dsclab.design.functions import N_P, N_X, X_LAYOUT
@@ -149,5 +150,7 @@ def test_evaluate_drops_diverged_runs_after_their_segment(monkeypatch):
 def test_no_segments_when_the_chunks_do_not_tile_into_them():
     s = Scenario.paper().with_simulation(duration=2.0)          # under one segment
     assert BatchRunner.for_scenario(s).segment is None
-    s = Scenario.paper().with_simulation(duration=61.0)         # 61 chunks: only 1 s pieces
+    s = Scenario.paper()
+    s = s.replace(reference=dataclasses.replace(s.reference, hold_last=True)).with_simulation(
+        duration=61.0)                                          # 61 chunks: only 1 s pieces
     assert BatchRunner.for_scenario(s).segment is None

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextvars
+import dataclasses
 
 import numpy as np
 import pytest
@@ -25,6 +26,12 @@ from dsclab.verify.sim.budget import (
     parse_seconds,
     parse_size,
 )
+
+
+def _held_paper() -> Scenario:
+    """The paper's scenario with its schedule held after 60 s, so any duration is covered."""
+    s = Scenario.load("paper")
+    return s.replace(reference=dataclasses.replace(s.reference, hold_last=True))
 
 
 @pytest.fixture
@@ -93,7 +100,7 @@ def test_absurd_step_counts_are_refused_without_overflow():
 
 
 def test_trace_refused_before_allocation(no_allocation):
-    s = Scenario.load("paper").with_simulation(duration=1e12)
+    s = _held_paper().with_simulation(duration=1e12)
     with pytest.raises(BudgetError) as info:
         check_trace(s)
     msg = str(info.value)
@@ -111,7 +118,7 @@ def test_trace_estimate_counts_steps_rows_and_bytes():
 
 
 def test_time_budget_refuses_a_run_of_hours():
-    s = Scenario.load("paper").with_simulation(integrator="cvodes", duration=3000.0)
+    s = _held_paper().with_simulation(integrator="cvodes", duration=3000.0)
     with limits(max_memory=2**40):
         assert check_trace(s) == 3_000_000    # about 50 min of cvodes: within the hour
     with limits(max_memory=2**40, max_seconds=60):
@@ -172,7 +179,7 @@ def test_counts_beyond_the_float_range_are_one_line():
 def test_euler_runs_are_costed_as_euler():
     """A compiled Euler step costs about half an RK4 step: a budget between the two
     estimates passes the Euler run and refuses the RK4 run of the same length."""
-    s = Scenario.load("paper").with_simulation(duration=1000.0)      # 1e6 steps of 1 ms
+    s = _held_paper().with_simulation(duration=1000.0)      # 1e6 steps of 1 ms
     euler, rk4 = (s.with_simulation(integrator=name) for name in ("euler", "rk4"))
     assert budget.SECONDS_PER_STEP["euler"] < budget.SECONDS_PER_STEP["rk4"]
     between = 1e6 * (budget.SECONDS_PER_STEP["euler"] + budget.SECONDS_PER_STEP["rk4"]) / 2

@@ -71,6 +71,7 @@ def test_fit_residuals_are_the_simulators_comparison(paper):
     th = _moved(ps)
     mine = pb.evaluate(th, jacobian=False).ratios
     s = RK4_1MS.apply(ps.apply(paper, th))
+    s = s.replace(reference=dataclasses.replace(s.reference, hold_last=True))  # past 60 s
     s = s.with_simulation(duration=60.1)
     cmp = compare(simulate(s))
     for panel, v in mine.items():

@@ -306,3 +306,31 @@ def test_runs_over_budget_are_refused_before_listing(tmp_path, monkeypatch):
     s = Scenario.load("paper").with_simulation(duration=1.0)
     with limits(max_runs=5), pytest.raises(BudgetError, match="got 6 runs .3 points x 2 seeds"):
         run_sweep(s, SweepSpec.parse("k1=1,2,3"), out=tmp_path / "o", workers=1, seeds=2)
+
+
+# --------------------------------------------------------------------------------------
+# actuator limits: the saturated fraction is a column only when a limit is set
+# --------------------------------------------------------------------------------------
+
+def test_sweep_with_voltage_limits_reports_the_saturated_fraction(tmp_path):
+    from dsclab.design.limits import ActuatorLimits
+    s = short(2.0).replace(actuator=ActuatorLimits(u_max=(12.0, 12.0)))
+    opts = MetricOptions(t0=1.0, max_abs=s.simulation.max_abs)
+    spec = SweepSpec.parse("k4=1,3")        # k4 sets how long the start saturates
+    r = run_sweep(s, spec, out=tmp_path / "lim", workers=1, metric_options=opts, plots=False)
+    header = r.results.read_text().splitlines()[0].split(",")
+    assert header[-1] == "sat_u" and "sat_ia" not in header
+    rows = r.rows()
+    for run, row in zip(sweep_runs(s, spec), rows):
+        m = trace_metrics(simulate(run.scenario(s)), opts)
+        assert same(m["sat_u"], row["sat_u"]) and same(m["rms_S11"], row["rms_S11"])
+    assert rows[0]["sat_u"] != rows[1]["sat_u"] and all(row["sat_u"] > 0 for row in rows)
+    assert "sat_u (fraction of the run with either wheel at its voltage limit)" in r.report()
+    # resuming reads the extra column back
+    again = run_sweep(s, spec, out=tmp_path / "lim", workers=1, metric_options=opts,
+                      resume=True, plots=False)
+    assert again.n_kept == 2 and again.n_evaluated == 0
+    plain = run_sweep(short(2.0), spec, out=tmp_path / "plain", workers=1,
+                      metric_options=opts, plots=False)
+    assert "sat_u" not in plain.results.read_text().splitlines()[0]
+    assert "sat_u" not in plain.report()

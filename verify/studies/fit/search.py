@@ -417,6 +417,8 @@ def _fitted_scenario(scenario: Scenario, ps: ParameterSet, best: Solution) -> Sc
     off = s.figure_time_offset
     if off > 0:   # the shifted figure times must stay inside the run
         dt = s.simulation.dt
+        # the schedule ends at the paper's 60 s: hold its last values over the extra samples
+        s = s.replace(reference=dataclasses.replace(s.reference, hold_last=True))
         s = s.with_simulation(duration=math.ceil((s.simulation.duration + off) / dt - 1e-9) * dt)
     return s.replace(name="paper-fitted",
                      description="Section IV of Park, Yoo, Park & Choi (2010) with the constants "

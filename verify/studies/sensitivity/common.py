@@ -18,7 +18,7 @@ from typing import Sequence
 
 from ....design.errors import ScenarioError
 from ....design.params import Gains, PhysicalParams
-from ....design.scenario import BATCH_INTEGRATORS, Scenario
+from ....design.scenario import Scenario
 from ...sim.batch import BatchRunner
 from ...sim.budget import check_window
 from ...sim.metrics import MetricOptions
@@ -44,10 +44,12 @@ def check_batchable(scenario: Scenario) -> Scenario:
     dsclab.design.errors.ScenarioError: simulation: expected integrator = 'rk4' or 'auto' and discretization = 'continuous' (the batched runner), got 'cvodes, continuous'
     """
     opts = scenario.simulation
-    if opts.integrator not in BATCH_INTEGRATORS or opts.discretization != "continuous":
+    if not scenario.batchable:
         raise ScenarioError("simulation", "integrator = 'rk4' or 'auto' and discretization = "
                                           "'continuous' (the batched runner)",
-                            f"{opts.integrator}, {opts.discretization}")
+                            f"{opts.integrator}, {opts.discretization}"
+                            + (", controller.sample_time set" if scenario.controller.sampled.enabled
+                               else ""))
     return scenario
 
 

@@ -429,6 +429,10 @@ def local_sensitivity(scenario: Scenario, *, metrics: Sequence[str] = SMOOTH_MET
         raise ScenarioError("wrt", "one of 'gains', 'physical', 'all'", wrt)
     metrics = _check_metrics(metrics, SMOOTH_METRICS, "smooth metrics")
     check_batchable(scenario)
+    if scenario.actuator.active:   # the reverse sweep differentiates the unconstrained loop
+        raise ScenarioError("actuator", "no [actuator] limits for the local sensitivity (its "
+                            "gradients are those of the unconstrained loop; use --method morris "
+                            "or sobol, which run the limits)", "limits set")
     opts = _metric_options(scenario, options)
     check_gradient(scenario, blocks=math.ceil(len(metrics) / _block(len(metrics))))
     runner = BatchRunner.for_scenario(scenario)

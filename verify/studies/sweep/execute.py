@@ -34,9 +34,9 @@ from typing import Any, Iterator, Sequence
 
 import numpy as np
 
-from ....design.scenario import BATCH_INTEGRATORS, Scenario
+from ....design.scenario import Scenario
 from ...sim.budget import check_study, check_window
-from ...sim.metrics import METRICS, MetricOptions
+from ...sim.metrics import METRICS, MetricOptions, limit_metrics
 from ...sim.workers import process_pool, start_method
 from .plots import plot_sweep
 from .spec import (
@@ -124,10 +124,12 @@ def check_scheduler_address(address: str) -> str:
 
 def _check_batchable(scenario: Scenario) -> None:
     opts = scenario.simulation
-    if opts.integrator not in BATCH_INTEGRATORS or opts.discretization != "continuous":
-        raise SweepError("--scenario", "simulation.integrator = 'rk4' or 'auto' and discretization = "
-                         "'continuous' (the batched runs use the fixed-step compiled rollout)",
-                         f"{opts.integrator}, {opts.discretization}")
+    if not scenario.batchable:
+        raise SweepError("--scenario", "simulation.integrator = 'rk4' or 'auto', discretization = "
+                         "'continuous' and no controller.sample_time (the batched runs use the "
+                         "fixed-step compiled rollout)", f"{opts.integrator}, {opts.discretization}"
+                         + (", controller.sample_time set" if scenario.controller.sampled.enabled
+                            else ""))
 
 
 # --------------------------------------------------------------------------------------
@@ -174,6 +176,7 @@ class _BlockEvaluator:
         from ...sim.batch import BatchRunner
         self.base = base
         self.runner = BatchRunner.for_scenario(base)
+        self.metrics = (*METRICS, *limit_metrics(self.runner.limits))
         self._E: dict = {}
         self._X0: dict = {}
         self._lock = threading.Lock()
@@ -233,8 +236,9 @@ class _BlockEvaluator:
         a_end = f.res[1].reshape((N_ACC, n), order="F")
         out = []
         for j, (index, *_rest) in enumerate(tasks):
-            m = finalize(a_end[:, j], duration=self.runner.duration, t0=options.t0)
-            out.append((int(index), [m[k] for k in METRICS]))
+            m = finalize(a_end[:, j], duration=self.runner.duration, t0=options.t0,
+                         limits=self.runner.limits)
+            out.append((int(index), [m[k] for k in self.metrics]))
         return out
 
 
@@ -268,7 +272,8 @@ def evaluate_block(base: dict, options: Sequence[float], tasks: Sequence[tuple])
 
     Returns
     -------
-    list of (index, [metric values in :data:`METRICS` order])
+    list of (index, [metric values in :data:`METRICS` order, then ``sat_u`` / ``sat_ia``
+    for the limits the base scenario sets])
 
     Examples
     --------
@@ -463,7 +468,8 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, *, out: str | Path, workers: 
                 workers=workers if scheduler is None else 1, parallel=(block or 64) + 16,
                 detail=f"{spec.n_points} points x {len(seed_list)} seeds")
     runs = sweep_runs(scenario, spec, seeds=seeds)
-    columns = _columns(spec)
+    columns = _columns(spec, limit_metrics(scenario.actuator if scenario.actuator.active
+                                           else None))
     definition = _definition(scenario, spec, seed_list, options, columns, len(runs))
     digest = _sha256(definition)
 

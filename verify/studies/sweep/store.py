@@ -59,8 +59,10 @@ FORMAT = 1
 # results.csv and meta.json
 # --------------------------------------------------------------------------------------
 
-def _columns(spec: SweepSpec) -> list[str]:
-    return ["index", "varied", *spec.names, "seed", *METRICS]
+def _columns(spec: SweepSpec, extra: Sequence[str] = ()) -> list[str]:
+    """The header of results.csv: ``extra`` are the limit metrics (``sat_u``, ``sat_ia``) of a
+    scenario with actuator limits, after :data:`METRICS` (none without limits)."""
+    return ["index", "varied", *spec.names, "seed", *METRICS, *extra]
 
 
 def _fmt(v) -> str:
@@ -159,7 +161,7 @@ def _load_rows(results: Path, columns: list[str], runs: list[SweepRun]) -> tuple
     if lines[0] != columns:
         raise SweepError("--resume", "results.csv with the columns of this sweep",
                          detail=f"{results} has the columns {','.join(lines[0])[:80]}...")
-    n_params = len(columns) - 3 - len(METRICS)
+    n_params = columns.index("seed") - 2
     rows: dict[int, list[str]] = {}
     for lineno, fields in enumerate(lines[1:], start=2):
         try:
@@ -346,6 +348,13 @@ class SweepResult:
             lines.append(f"  {name:8s} " + ", ".join(parts))
         for m, c in constant_metrics(rows, KEY_METRICS).items():
             lines.append(f"  {m} over the whole sweep: {c.note()}; greyed in the plots")
+        for m, what in (("sat_u", "either wheel at its voltage limit"),
+                        ("sat_ia", "a current at its limit")):
+            v = np.array([r[m] for r in rows if m in r], dtype=float)
+            v = v[np.isfinite(v)]
+            if v.size:
+                lines.append(f"  {m} (fraction of the run with {what}): {v.min():.4g}..{v.max():.4g}"
+                             f" over {v.size} finite runs")
         t_peak = np.array([r.get("t_max_u", np.nan) for r in rows], dtype=float)
         t_peak = t_peak[np.isfinite(t_peak)]
         if t_peak.size:
