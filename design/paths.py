@@ -374,6 +374,19 @@ class SplinePath(PathReference):
         """The time of the last waypoint or sample (s)."""
         return self.end_time
 
+    @property
+    def points(self) -> tuple | None:
+        """The waypoints the spline passes through (``kind = "waypoints"``), else None.
+
+        Examples
+        --------
+        >>> ref, _ = reference_from_dict({"kind": "waypoints", "points": [[0, 0], [1, 0]],
+        ...                               "speed": 0.5}, None)
+        >>> [list(p) for p in ref.points]
+        [[0.0, 0.0], [1.0, 0.0]]
+        """
+        return dict(self.source).get("points") if self.kind == "waypoints" else None
+
     def _flat(self, t, left=False):
         p = self.path.extended() if self.hold_last else self.path
         return np.stack([p.derivatives(t, k, left=left) for k in range(5)])

@@ -41,7 +41,11 @@ from typing import Any
 from .errors import ScenarioError
 from .params import check_number
 
-__all__ = ["SampledData", "SAMPLING_FIELDS", "MAX_ENCODER_COUNTS"]
+__all__ = ["SampledData", "SAMPLING_FIELDS", "MAX_ENCODER_COUNTS", "SAMPLED_NOTE"]
+
+#: The note a scenario with a sampled-data controller carries: the theory does not cover it.
+SAMPLED_NOTE = ("Theorem 1 is stated for the continuous-time controller with exact "
+                "measurements; a sampled-data run is numeric evidence only")
 
 #: Largest encoder resolution accepted (counts per revolution).
 MAX_ENCODER_COUNTS = 2**31 - 1

@@ -34,7 +34,7 @@ from .errors import ScenarioError
 from .limits import THEOREM_NOTE, ActuatorLimits
 from .params import Gains, PhysicalParams, check_number
 from .paths import reference_from_dict
-from .sampling import SAMPLING_FIELDS, SampledData
+from .sampling import SAMPLED_NOTE, SAMPLING_FIELDS, SampledData
 from .schedule import Schedule
 from .toml_input import MAX_DEPTH, MAX_FILE_BYTES, read_toml
 from .toml_input import check_choice as _check_choice
@@ -431,14 +431,17 @@ class Scenario:
 
     @property
     def notes(self) -> tuple[str, ...]:
-        """What the theory does not cover in this scenario (e.g. actuator limits).
+        """What the theory does not cover in this scenario: actuator limits, a sampled-data controller.
 
         Examples
         --------
         >>> Scenario.paper().notes
         ()
         """
-        return (THEOREM_NOTE,) if self.actuator.active else ()
+        notes = (THEOREM_NOTE,) if self.actuator.active else ()
+        if self.controller.sampled.enabled:
+            notes += (SAMPLED_NOTE,)
+        return notes
 
     # -- construction -----------------------------------------------------------------
     @classmethod

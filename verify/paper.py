@@ -33,6 +33,12 @@ Output directory layout::
       inferred.json, fitted/            reading uncertainty of both, the mean of ratio² and its
                                         reduction; Fig. 2/3 overlays; the shipped fit.json; only
                                         when the scenario tracks the paper's reference
+    DIR/examples/<name>/ (figure8, waypoints): trace, summary, fig2, fig3, drive.png;
+      examples.txt, .json               the shipped path examples: errors after the transient
+    DIR/antiwindup/antiwindup.txt, .json, .png  u_max 12 V and 24 V, adaptation running or frozen
+                                        while clamped, against the unconstrained run
+    DIR/sample-rate/sample_rate.txt, .json, .png  the slowest controller rate within 1.5x the
+                                        continuous controller's rms position error
     DIR/derivation.ipynb, .html         the derivation walked through, derived and checked
     DIR/summary.txt                     what was run and what came out, with a per-step timing table
     DIR/paper.json                      the same timings, the machine and the date they were measured on
@@ -47,7 +53,9 @@ Examples
  'Remark 5 by simulation (one-gain sweeps)', 'Theorem 1 in numbers (dsclab guarantee)',
  'a tuned design of all 17 gains (dsclab tune, bounded)',
  'the fitted scenario beside the stated one (paper-fitted, inferred by dsclab fit)',
- 'derivation report (notebook + HTML)']
+ 'your path: the shipped figure-8 and waypoint examples',
+ 'actuator limits at 12 V and 24 V, with and without anti-windup (dsclab antiwindup)',
+ 'the slowest controller rate (dsclab sample-rate)', 'derivation report (notebook + HTML)']
 """
 
 from __future__ import annotations
@@ -67,6 +75,7 @@ from .paper_steps import (PaperContext, _step_adaptation, _step_analyze, _step_c
                           paper_fit_step, paper_guarantee_step, paper_remark5_step,
                           paper_report_step,
                           paper_sweep_step, paper_tune_step)
+from .paper_realism import paper_antiwindup_step, paper_examples_step, paper_sample_rate_step
 from .run import RunResult, write_json
 
 __all__ = ["PaperContext", "PaperResult", "PAPER_STEPS", "PAPER_DEPENDS", "run_paper",
@@ -92,6 +101,10 @@ PAPER_STEPS: list[tuple[str, Callable[[PaperContext], None]]] = [
     ("Theorem 1 in numbers (dsclab guarantee)", paper_guarantee_step),
     ("a tuned design of all 17 gains (dsclab tune, bounded)", paper_tune_step),
     (FIT_STEP, paper_fit_step),
+    ("your path: the shipped figure-8 and waypoint examples", paper_examples_step),
+    ("actuator limits at 12 V and 24 V, with and without anti-windup (dsclab antiwindup)",
+     paper_antiwindup_step),
+    ("the slowest controller rate (dsclab sample-rate)", paper_sample_rate_step),
     ("derivation report (notebook + HTML)", paper_report_step),
 ]
 
@@ -196,7 +209,11 @@ _COST = {"Remark 5 by simulation (one-gain sweeps)": 100.0,
          "linearize at the reached point and the σ-equilibrium": 10.0,
          "local sensitivity of every metric to every gain (AD)": 7.0,
          "a tuned design of all 17 gains (dsclab tune, bounded)": 30.0,
-         "Theorem 1 in numbers (dsclab guarantee)": 8.0, FIT_STEP: 8.0}
+         "Theorem 1 in numbers (dsclab guarantee)": 8.0, FIT_STEP: 8.0,
+         "your path: the shipped figure-8 and waypoint examples": 20.0,
+         "actuator limits at 12 V and 24 V, with and without anti-windup (dsclab antiwindup)":
+             25.0,
+         "the slowest controller rate (dsclab sample-rate)": 35.0}
 #: Steps run in the main process (the report starts a kernel of its own: a Ctrl-C must
 #: reach it there).
 _IN_PARENT = ("derivation report (notebook + HTML)",)
@@ -211,7 +228,7 @@ def schedule(steps: list[tuple[str, Callable]] | None = None,
     >>> waves = schedule()
     >>> waves[0][:2], waves[-1]
     (['Remark 5 by simulation (one-gain sweeps)', \
-'a tuned design of all 17 gains (dsclab tune, bounded)'], ['derivation report (notebook + HTML)'])
+'the slowest controller rate (dsclab sample-rate)'], ['derivation report (notebook + HTML)'])
     >>> schedule([('a', None), ('b', None)], {'a': ('b',), 'b': ('a',)})
     Traceback (most recent call last):
     ...

@@ -29,9 +29,12 @@ Examples
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 
-from ..design.scenario import Scenario
+from ..design.scenario import BUILTIN_SCENARIOS, Scenario
 from .paper_steps import PaperContext
 from .run import run_simulation, write_json
 from .sim.errors import DivergenceError, IntegratorError
@@ -78,24 +81,38 @@ def example_row_text(row: dict) -> str:
             f"({row['max_abs_u_late']:.3g} V after {row['t_settle']:g} s)")
 
 
+def _folder(name: str) -> str:
+    """The output folder of an example: a built-in name, or a scenario file's stem made safe.
+
+    Examples
+    --------
+    >>> _folder("figure8"), _folder("/some/where/../my robot.toml")
+    ('figure8', 'my_robot')
+    """
+    stem = name if name in BUILTIN_SCENARIOS else Path(name).stem
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", stem).strip(".") or "example"
+
+
 def paper_examples_step(ctx: PaperContext, *, names: tuple[str, ...] = EXAMPLES) -> None:
     """The ``dsclab paper`` step: simulate the shipped path examples into ``DIR/examples``.
 
-    A diverged example is reported (time and signal) and the step goes on.
+    ``names`` are built-in scenario names or scenario files.  A diverged example
+    is reported (time and signal) and the step goes on.
     """
     out = ctx.out / "examples"
     rows = []
     for name in names:
         scenario = Scenario.load(name)
+        folder = _folder(name)
         try:
-            run = run_simulation(scenario, out / name, progress=ctx.progress)
+            run = run_simulation(scenario, out / folder, progress=ctx.progress)
         except (DivergenceError, IntegratorError) as exc:
-            rows.append({"scenario": name, "reference": getattr(scenario.reference, "kind",
+            rows.append({"scenario": scenario.name, "reference": getattr(scenario.reference, "kind",
                                                                   "segments"),
                          "diverged": {"time": exc.time, "signal": getattr(exc, "signal", None),
                                       "message": str(exc)}})
             continue
-        ctx.files.update({f"examples/{name}/{k}": v for k, v in run.files.items()})
+        ctx.files.update({f"examples/{folder}/{k}": v for k, v in run.files.items()})
         rows.append(example_row(scenario, run))
     ctx.files["examples/examples.json"] = write_json(out / "examples.json", {"examples": rows})
     text = "\n".join(example_row_text(r) for r in rows) + "\n"

@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..design.params import paper_name as _label
+from .readme_realism import antiwindup_block, copy_figures, examples_block, sample_rate_block
 
 __all__ = ["Block", "BLOCKS", "ReadmeError", "find_blocks", "replace_blocks", "render",
            "stale_blocks", "update_readme"]
@@ -419,6 +420,9 @@ BLOCKS: dict[str, Block] = {
     "guarantee": Block(_guarantee),
     "tune": Block(_tune),
     "fit": Block(_fit),
+    "examples": Block(examples_block),
+    "antiwindup": Block(antiwindup_block),
+    "sample-rate": Block(sample_rate_block),
     "paper-timing": Block(_timings, timing=True),
     "montecarlo": Block(_montecarlo, source="montecarlo"),
 }
@@ -491,7 +495,11 @@ def stale_blocks(text: str, paper: str | Path, *, montecarlo: str | Path | None 
 
 def update_readme(path: str | Path, paper: str | Path, *,
                   montecarlo: str | Path | None = None) -> list[str]:
-    """Rewrite the blocks of the README at ``path`` from the folders; returns the changed names."""
+    """Rewrite the blocks of the README at ``path`` from the folders; returns the changed names.
+
+    The figures the blocks show are copied from ``paper`` next to the README
+    (:data:`~dsclab.verify.readme_realism.README_FIGURES`).
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -503,4 +511,5 @@ def update_readme(path: str | Path, paper: str | Path, *,
     changed = list(stale_blocks(text, paper, montecarlo=montecarlo, timings=True))
     path.write_text(replace_blocks(text, render(paper, montecarlo=montecarlo)),
                     encoding="utf-8")
+    copy_figures(paper, path)   # the figures the blocks show (docs/readme/*.png)
     return changed

@@ -65,6 +65,21 @@ class RunResult:
                          f"t = {s['t_max_abs_u_late']:.4g} s, max |i_a| = "
                          f"{s['max_abs_ia_late']:.4g} A at t = {s['t_max_abs_ia_late']:.4g} s")
         lines.append("  final ahat = " + ", ".join(f"{a:.4g}" for a in s["final_ahat"]))
+        if s.get("sample_time") is not None:
+            sensors = s.get("sensors") or {}
+            shown = ([f"{k} {v}" for k, v in sensors.items() if v not in (None, 0, 0.0, False)]
+                     if isinstance(sensors, dict) else [str(sensors)])
+            lines.append(f"  sampled-data controller: T_s = {s['sample_time']:g} s "
+                         f"({s.get('step_discretization', 'rk4')} step); sensors: "
+                         + (", ".join(shown) or "ideal")
+                         + (", one-sample delay" if s.get("delay") else ""))
+        for name, act in (s.get("limits") or {}).items():
+            if isinstance(act, dict) and "limit" in act:
+                unit = "V" if name.startswith("u") else "A"
+                lines.append(f"  {name} at its limit ±{act['limit']:g} {unit}: "
+                             f"{act['time']:.4g} s ({100 * act['fraction']:.3g} % of the samples, "
+                             f"{act.get('intervals', 0)} intervals)")
+        lines += [f"  note: {n}" for n in s.get("notes") or ()]
         lines += [f"  wrote {p}" for p in self.files.values()]
         return "\n".join(lines)
 

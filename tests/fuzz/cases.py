@@ -334,7 +334,55 @@ def _realism_cases(base) -> list[Case]:
                                               "delay": True}},
         "hold-last-beyond-the-schedule": {"reference": {"segments": short, "hold_last": True}},
     }
+    path_refused = {
+        "waypoints-one-point": {"kind": "waypoints", "points": [[0.0, 0.0]], "speed": 0.4},
+        "waypoints-repeated": {"kind": "waypoints", "points": [[0.0, 0.0], [0.0, 0.0],
+                                                            [1.0, 1.0]], "speed": 0.4},
+        "waypoints-times-backwards": {"kind": "waypoints", "points": [[0, 0], [1, 0], [2, 1]],
+                                      "times": [0.0, 5.0, 4.0]},
+        "waypoints-times-short": {"kind": "waypoints", "points": [[0, 0], [1, 0], [2, 1]],
+                                  "times": [0.0, 5.0]},
+        "waypoints-speed-zero": {"kind": "waypoints", "points": [[0, 0], [1, 0]], "speed": 0.0},
+        "waypoints-speed-and-times": {"kind": "waypoints", "points": [[0, 0], [1, 0]],
+                                      "speed": 0.4, "times": [0.0, 2.5]},
+        "waypoints-points-strings": {"kind": "waypoints", "points": ["0,0", "1,0"],
+                                     "speed": 0.4},
+        "lemniscate-period-zero": {"kind": "lemniscate", "a": 2.0, "period": 0.0},
+        "lemniscate-a-nan": {"kind": "lemniscate", "a": _NAN, "period": 40.0},
+        "circle-radius-negative": {"kind": "circle", "radius": -1.0, "speed": 0.3},
+        "line-speed-string": {"kind": "line", "start": [0.0, 0.0], "heading": 0.0,
+                              "speed": "fast"},
+        "kind-unknown": {"kind": "spiral", "a": 1.0},
+        "kind-code": {"kind": "__import__('os').system('true')"},
+        "csv-missing-file": {"kind": "csv", "file": "no-such-recording.csv"},
+        "csv-inline-no-y": {"kind": "csv", "t": [0.0, 1.0, 2.0], "x": [0.0, 1.0, 2.0]},
+        "csv-inline-t-backwards": {"kind": "csv", "t": [0.0, 2.0, 1.0], "x": [0.0, 1.0, 2.0],
+                                   "y": [0.0, 0.0, 0.0]},
+        "circle-turns-too-fast": {"kind": "circle", "radius": 0.1, "speed": 0.5},  # |ω| 5 > 1
+        "segments-key-on-a-path": {"kind": "lemniscate", "a": 2.0, "period": 40.0,
+                                   "segments": []},
+    }
+    path_valid = {
+        "lemniscate": {"kind": "lemniscate", "a": 2.0, "period": 40.0, "center": [2.0, 2.0]},
+        "circle": {"kind": "circle", "radius": 1.5, "speed": 0.3, "center": [2.0, 3.5]},
+        "line": {"kind": "line", "start": [0.0, 0.0], "heading": 0.5, "speed": 0.4},
+        "waypoints": {"kind": "waypoints", "points": [[0, 0], [2, 1], [4, 0]], "speed": 0.4},
+        "csv-inline": {"kind": "csv", "t": [0.1 * k for k in range(41)],
+                       "x": [2.0 + 0.04 * k for k in range(41)],
+                       "y": [2.0 + 0.01 * k * k / 40 for k in range(41)], "knot_spacing": 1.0},
+    }
     cases = []
+    for group, expect in ((path_refused, 2), (path_valid, 0)):
+        for label, ref in group.items():
+            doc = copy.deepcopy(base)
+            doc["reference"] = ref
+            del doc["initial"]["reference"]          # a path sets the reference pose itself
+            cases.append(Case(f"{'refuse' if expect == 2 else 'valid'}-reference.{label}",
+                              _SIMULATE, _dumps(doc), expect=(expect,)))
+    doc = copy.deepcopy(base)
+    doc["reference"] = path_valid["lemniscate"]      # initial.reference [2, 2, 0] is off it
+    cases.append(Case("refuse-reference.initial-pose-off-the-path", _SIMULATE, _dumps(doc),
+                      expect=(2,)))
     for group, expect in ((refused, 2), (valid, 0)):
         for label, changes in group.items():
             doc = copy.deepcopy(base)

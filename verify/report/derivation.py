@@ -761,6 +761,19 @@ display(*fit_section(outputs, figures=outputs.figures("fit"),
                      compares=compares_with_paper(scenario)))
 
 # %% [markdown]
+# ### Your path, your motors, your controller rate
+#
+# Beyond the paper: the shipped path examples (flat outputs through (9)), the paper's run with
+# actuator limits and frozen adaptation, and the slowest controller rate. Theorem 1 assumes
+# none of these (no limits, a continuous-time controller, exact measurements).
+
+# %%
+display(*[x for x in (outputs.table("examples/examples.txt"),
+                      outputs.table("antiwindup/antiwindup.txt"),
+                      outputs.table("sample-rate/sample_rate.txt"),
+                      *outputs.figures("realism")) if x])
+
+# %% [markdown]
 # ### Other figures of this run
 #
 # Any other figure `dsclab paper` wrote into this directory.

@@ -93,6 +93,18 @@ STUDY_FIGURES: tuple[StudyFigure, ...] = (
                 "dsclab fit): Fig. 3 with the stated constants (grey), the inferred ones of "
                 "paper-fitted (red, in figure time) and the paper digitized (dots)",
                 paper_task=True),
+    StudyFigure("examples/figure8/fig2.png", "realism", "Your path (dsclab paper): the shipped "
+                "figure-8 (lemniscate) with the paper's robot, gains and disturbance"),
+    StudyFigure("examples/figure8/drive.png", "realism", "Your path (dsclab paper): the "
+                "figure-8's voltages, currents, wheel velocities and position error"),
+    StudyFigure("examples/waypoints/fig2.png", "realism", "Your path (dsclab paper): the shipped "
+                "slalom through waypoints (quintic spline), waypoints marked"),
+    StudyFigure("antiwindup/antiwindup.png", "realism", "Your motors (dsclab paper, dsclab "
+                "antiwindup): the paper's run at u_max = 12 V and 24 V, adaptation running "
+                "or frozen while clamped"),
+    StudyFigure("sample-rate/sample_rate.png", "realism", "Your controller rate (dsclab paper, "
+                "dsclab sample-rate): rms position error against the sample time, relative to "
+                "the continuous-time controller"),
 )
 
 

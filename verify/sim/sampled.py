@@ -328,7 +328,9 @@ def simulate_sampled(scenario: Scenario, *, progress: bool = False,
     trace = _finish(lib, t, X, Y, tau_d, meta)
     if scenario.actuator.active:
         from .limits import limit_activity
+        trace.meta["actuator"] = scenario.actuator.to_dict()
         trace.meta["limits"] = limit_activity(trace, scenario)
+    trace.meta["notes"] = list(scenario.notes)
     return trace
 
 

@@ -165,7 +165,8 @@ class Trace:
         for key in ("scenario", "integrator", "dt", "noise", "seed", "native", "compile_seconds",
                     "run_seconds", "duration", "discretization", "controller_lib", "controller",
                     "adaptation", "integrator_requested", "step_statistics",
-                    "figure_time_offset", "actuator", "limits", "notes"):
+                    "figure_time_offset", "actuator", "limits", "notes", "sample_time",
+                    "substeps", "step_discretization", "sensors", "delay", "held"):
             if key in self.meta:
                 out[key] = self.meta[key]
         return out
