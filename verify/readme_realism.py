@@ -16,6 +16,8 @@ import json
 import shutil
 from pathlib import Path
 
+from ..design.usertext import md_text
+
 __all__ = ["examples_block", "sample_rate_block", "antiwindup_block", "README_FIGURES",
            "copy_figures"]
 
@@ -58,7 +60,7 @@ def examples_block(out: Path) -> str:
     ...        "rms_Sbar13": 0.03, "max_abs_u": 26.3, "max_abs_u_late": 3.1, "diverged": None}
     >>> _ = (d / "examples" / "examples.json").write_text(json.dumps({"examples": [row]}))
     >>> print(examples_block(d).splitlines()[4])
-    | `figure8` | lemniscate | 0.0123 | 0.02 | 0.01 | 0.002 | 0.03 | 26.3 | 3.1 |
+    | figure8 | lemniscate | 0.0123 | 0.02 | 0.01 | 0.002 | 0.03 | 26.3 | 3.1 |
     """
     rows = _load(out, "examples/examples.json")["examples"]
     t_settle = next((r["t_settle"] for r in rows if r.get("t_settle") is not None), 20.0)
@@ -66,7 +68,7 @@ def examples_block(out: Path) -> str:
              "rms S11 (m) | rms S12 (m) | rms S̄13 (rad) | max \\|u\\| (V) | "
              "max \\|u\\| after T0 (V) |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        name = f"`{r['scenario']}`"
+        name = md_text(str(r["scenario"]))     # user text: escaped for Markdown
         if r.get("diverged"):
             d = r["diverged"]
             lines.append(f"| {name} | {r['reference']} | diverged at t = {_g(d['time'], 4)} s "
@@ -101,7 +103,8 @@ def sample_rate_block(out: Path) -> str:
     | 0.02 | 50 | — | — | bisection | diverged at t = 0.1 s (u[0] (u1)) |
     """
     data = _load(out, "sample-rate/sample_rate.json")
-    lines = [f"`dsclab sample-rate --scenario {data['scenario']}`: {data['statement']}.", "",
+    lines = [f"dsclab sample-rate --scenario {md_text(str(data['scenario']))}: "
+             f"{data['statement']}.", "",
              "![sample rate](docs/readme/sample_rate.png)", "",
              "| T_s (s) | rate (Hz) | rms position error (m) | ratio | stage | verdict |",
              "|---|---|---|---|---|---|"]

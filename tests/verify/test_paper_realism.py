@@ -92,3 +92,15 @@ def test_freeze_with_backstepping_is_refused_in_one_line():
     with pytest.raises(ScenarioError, match="^actuator.freeze_adaptation: expected false with "
                                             "controller.kind"):
         s.with_controller(kind="backstepping")
+
+
+def test_a_hostile_scenario_name_reaches_the_readme_escaped(tmp_path):
+    (tmp_path / "examples").mkdir()
+    row = {"scenario": "x | <script>alert(1)</script> `*y*`", "reference": "circle",
+           "t_settle": 20.0, "rms_position": 0.01, "max_position": 0.02, "rms_S11": 0.01,
+           "rms_S12": 0.01, "rms_Sbar13": 0.01, "max_abs_u": 1.0, "max_abs_u_late": 1.0,
+           "diverged": None}
+    (tmp_path / "examples" / "examples.json").write_text(json.dumps({"examples": [row]}))
+    line = readme_realism.examples_block(tmp_path).splitlines()[4]
+    assert "<script>" not in line and "\\<script\\>" in line
+    assert line.count(" | ") == 8          # the name's "|" does not open a column
