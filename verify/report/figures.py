@@ -406,6 +406,7 @@ def fig3(trace: Trace, *, paper="auto", scenario: Scenario | None = None,
     fig, (a, b, c, d) = _new_figure(trace, "Fig. 3", curves)
     _two_curves(a, trace, other, curves, signal="u", rows=(0, 1), names=("u1", "u2"),
                 columns=("u1", "u2"), label=label, span=_U_LIM[1] - _U_LIM[0])
+    _voltage_limits(a, scenario)
     _decorate(a, "(a) control inputs", "time t (s)", "u1, u2 (V)", "lower right")
     _clip_voltage(a, trace)
     _two_curves(b, trace, other, curves, signal="ahat", rows=(0, 1), names=("â1", "â2"),
@@ -425,6 +426,17 @@ def fig3(trace: Trace, *, paper="auto", scenario: Scenario | None = None,
     fmt.set_powerlimits((0, 0))  # always "×10⁻⁵" style, as in the paper
     d.yaxis.set_major_formatter(fmt)
     return _maybe_save(fig, path)
+
+
+def _voltage_limits(ax: Axes, scenario: Scenario | None) -> None:
+    """The scenario's ``actuator.u_max`` as dashed lines (none without limits)."""
+    u_max = getattr(getattr(scenario, "actuator", None), "u_max", None)
+    if u_max is None:
+        return
+    for limit in sorted(set(u_max)):
+        for sign in (1, -1):
+            ax.axhline(sign * limit, color="k", ls="--", lw=0.9,
+                       label=f"u_max = ±{limit:g} V" if sign == 1 else None)
 
 
 def _clip_voltage(ax: Axes, trace: Trace) -> None:

@@ -55,3 +55,15 @@ def test_a_hostile_scenario_name_is_escaped_for_matplotlib(tmp_path):
     fig = drive_figure(_trace(), path=tmp_path / "drive.png")
     assert (tmp_path / "drive.png").stat().st_size > 0
     assert r"\$x^2\$" in fig._suptitle.get_text()
+
+
+def test_fig3_draws_the_voltage_limit_of_a_limited_scenario():
+    from dsclab.design.limits import ActuatorLimits
+    from dsclab.design.scenario import Scenario
+    from dsclab.verify.report.figures import fig3
+    tr = _trace()
+    tr.ahat[:] = 0.0
+    s = Scenario.load("figure8")
+    limited = s.replace(actuator=ActuatorLimits(u_max=(12.0, 12.0)))
+    assert "u_max = ±12 V" in _labels(fig3(tr, scenario=limited).axes[0])
+    assert not any("u_max" in lab for lab in _labels(fig3(tr, scenario=s).axes[0]))
