@@ -22,7 +22,7 @@ Examples
 True
 >>> r = check_reference(Lemniscate(a=2.0, period=10.0), 20.0)
 >>> r.ok, r.message
-(False, 'reference: |omega_r| = 1.993 rad/s at t = 1.42414 s exceeds omega_max = 1 rad/s (8 violations over [0, 20] s; raise reference.omega_max or slow the path)')
+(False, 'reference: |omega_r| = 1.993 rad/s at t = 1.42414 s (from t = 0.95 s to 1.96 s) exceeds omega_max = 1 rad/s (8 violations over [0, 20] s; raise reference.omega_max or slow the path)')
 """
 
 from __future__ import annotations
@@ -60,6 +60,17 @@ class Violation:
     t: float
     signal: str
     value: float
+    #: The grid times between which the violation holds (s); the extremum ``t`` lies in it.
+    t_from: float | None = None
+    t_to: float | None = None
+
+    @property
+    def when(self) -> str:
+        """The "at t = ..." of the message, with the interval it holds over when not an instant."""
+        at = f"at t = {self.t:.6g} s"
+        if self.t_from is None or self.t_to is None or self.t_to <= self.t_from:
+            return at
+        return f"{at} (from t = {self.t_from:.6g} s to {self.t_to:.6g} s)"
 
 
 @dataclass(frozen=True)
@@ -95,9 +106,9 @@ class ReferenceCheck:
         n = len(self.violations)
         count = f"{n}{'+' if n >= MAX_VIOLATIONS else ''} violation{'s' if n != 1 else ''} {span}"
         if v.signal == "v_r":
-            return (f"reference: v_r = {v.value:.3g} m/s <= 0 at t = {v.t:.6g} s: the path stops "
+            return (f"reference: v_r = {v.value:.3g} m/s <= 0 {v.when}: the path stops "
                     f"(Assumption 3 needs v_r > 0; {count})")
-        return (f"reference: |omega_r| = {abs(v.value):.4g} rad/s at t = {v.t:.6g} s exceeds "
+        return (f"reference: |omega_r| = {abs(v.value):.4g} rad/s {v.when} exceeds "
                 f"omega_max = {self.omega_max:g} rad/s ({count}; raise reference.omega_max or "
                 "slow the path)")
 
@@ -162,7 +173,7 @@ def check_reference(reference, duration: float, *, omega_max: float | None = Non
                              ("omega_r", np.abs(w) > omega_max, lambda s: -abs(s[2]))):
         for i0, i1 in _runs(bad):
             tb, val = _refine(reference, t, i0, i1, score, name)
-            found.append(Violation(tb, name, val))
+            found.append(Violation(tb, name, val, float(t[i0]), float(t[i1])))
     found.sort(key=lambda x: x.t)
     return ReferenceCheck(tuple(found[:MAX_VIOLATIONS]), float(duration), omega_max)
 
