@@ -378,7 +378,8 @@ def render(scenario: Scenario, *, gains: str = "baked", real: str = "double",
            "step": controller_step_function(discretization=discretization, gains=g, h=h,
                                             options=options, limits=limits),
            "rhs": controller_rhs_function(gains=g, options=options, limits=limits),
-           "info": controller_info_function(discretization=discretization, gains=g, h=h)}
+           "info": controller_info_function(discretization=discretization, gains=g, h=h,
+                                            limits=limits)}
     stats = {"step": operation_count(fns["step"]), "init": operation_count(fns["init"]),
              "rhs": operation_count(fns["rhs"]),
              "in_place": in_place_safe(fns["step"], "xc", "xc_next")}

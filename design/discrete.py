@@ -238,24 +238,31 @@ def controller_init_function(*, gains: Sequence[float] | None = None,
 
 
 def controller_info_function(*, discretization: str, gains: Sequence[float] | None,
-                             h: float | None, name: str = "dsc_controller_info") -> ca.Function:
-    """What a generated library was built with: ``info() -> (gains[17], h, discretization)``.
+                             h: float | None, name: str = "dsc_controller_info",
+                             limits=None) -> ca.Function:
+    """What a generated library was built with: ``info() -> (gains[17], h, discretization, u_max[2], freeze)``.
 
     ``gains`` and ``h`` are NaN when they are runtime inputs; ``discretization``
-    is the code of :data:`DISCRETIZATIONS`.
+    is the code of :data:`DISCRETIZATIONS`; ``u_max`` the compiled-in voltage
+    limits (NaN: no clamp) and ``freeze`` 1 when the adaptation freezes while
+    clamped (``limits``: :class:`~dsclab.design.limits.ActuatorLimits`).
 
     Examples
     --------
     >>> f = controller_info_function(discretization="rk4", gains=None, h=None)
-    >>> float(f()["discretization"])
-    2.0
+    >>> float(f()["discretization"]), [float(v) for v in f()["u_max"].full().ravel()]
+    (2.0, [nan, nan])
     """
     _check_discretization(discretization)
     n = controller_function().size1_in(5)
     g = ca.DM(np.full(n, np.nan) if gains is None else np.asarray(gains, dtype=float))
+    u_max = getattr(limits, "u_max", None)
+    freeze = bool(getattr(limits, "freeze_adaptation", False))
     return ca.Function(name, [], [g, ca.DM(np.nan if h is None else float(h)),
-                                  ca.DM(DISCRETIZATIONS[discretization])],
-                       [], ["gains", "h", "discretization"])
+                                  ca.DM(DISCRETIZATIONS[discretization]),
+                                  ca.DM(np.full(2, np.nan) if u_max is None else list(u_max)),
+                                  ca.DM(1.0 if freeze else 0.0)],
+                       [], ["gains", "h", "discretization", "u_max", "freeze"])
 
 
 def sampled_step_function(schedule: Schedule, step: ca.Function, *,

@@ -54,6 +54,9 @@ class ControllerLibrary:
         The compiled-in gains, or None when they are a runtime input.
     h : float or None
         The compiled-in sample period (s), or None.
+    limits : tuple or None
+        ``(u_max, freeze)`` compiled in (``u_max`` None: no clamp), or None for a
+        library written before the info function reported them.
     """
 
     path: Path
@@ -61,6 +64,7 @@ class ControllerLibrary:
     discretization: str
     gains: np.ndarray | None
     h: float | None
+    limits: tuple | None = None
 
     def check_scenario(self, scenario: Scenario) -> None:
         """Raise :class:`ScenarioError` unless ``scenario`` runs the way the library was built."""
@@ -73,6 +77,21 @@ class ControllerLibrary:
                                                  rtol=1e-12, atol=0.0):
             raise ScenarioError("simulation.dt", f"{self.h!r}, the sample period compiled into "
                                 f"{self.path.name}", scenario.simulation.dt)
+        if self.limits is not None:
+            u_max, freeze = self.limits
+            want = scenario.actuator.u_max
+            same = (u_max is None and want is None) or (
+                u_max is not None and want is not None
+                and np.allclose(u_max, want, rtol=1e-12, atol=0.0))
+            if not same:
+                raise ScenarioError("actuator.u_max", f"{'none' if u_max is None else list(u_max)}"
+                                    f", the voltage limits compiled into {self.path.name} "
+                                    "(regenerate it from this scenario)",
+                                    "none" if want is None else list(want))
+            if freeze != scenario.actuator.freeze_adaptation:
+                raise ScenarioError("actuator.freeze_adaptation", f"{str(freeze).lower()}, as "
+                                    f"compiled into {self.path.name}",
+                                    scenario.actuator.freeze_adaptation)
         if self.gains is not None:
             mine = scenario.gains.vector()
             for name, a, b in zip(Gains.names(), self.gains, mine):
@@ -121,7 +140,13 @@ def _load(path: str) -> ControllerLibrary:
                            [*ext.name_in(), "gains", "h"], ext.name_out())
     else:
         step = ext
-    return ControllerLibrary(p, step, names[code], g if baked else None, h if baked else None)
+    limits = None
+    if "u_max" in info:   # libraries from before the limits existed do not say
+        u = np.asarray(info["u_max"]).ravel()
+        limits = (None if np.isnan(u).all() else tuple(float(x) for x in u),
+                  bool(float(info["freeze"])))
+    return ControllerLibrary(p, step, names[code], g if baked else None, h if baked else None,
+                             limits)
 
 
 def _check_abi(p: Path) -> None:

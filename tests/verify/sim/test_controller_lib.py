@@ -68,6 +68,17 @@ def test_baked_library_rejects_other_gains(libs):
         load_controller_library(libs["baked"]).check_scenario(s)
 
 
+def test_a_library_without_limits_refuses_a_limited_scenario(libs):
+    """The clamp is compiled into the library: a scenario with other limits is refused."""
+    from dsclab.design.limits import ActuatorLimits
+    s = Scenario.paper().with_simulation(discretization="rk4")
+    lib = load_controller_library(libs["baked"])
+    assert lib.limits == (None, False)
+    lib.check_scenario(s)                                    # same (no) limits: accepted
+    with pytest.raises(ScenarioError, match="^actuator.u_max: expected none, the voltage"):
+        lib.check_scenario(s.replace(actuator=ActuatorLimits(u_max=(12.0, 12.0))))
+
+
 def test_not_a_controller_library(tmp_path):
     bogus = tmp_path / "libx.so"
     bogus.write_text("not a library")
