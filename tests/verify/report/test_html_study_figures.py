@@ -8,6 +8,8 @@ import zlib
 
 import jupytext
 import pytest
+
+from dsclab.design.usertext import md_text
 from dsclab.verify.report.build import ReportResult, _embedded_files, report_source
 from dsclab.verify.report.html_page import external_references, render_html
 from dsclab.verify.report.study_figures import FILE_KEY, STUDY_FIGURES, StudyOutputs
@@ -16,7 +18,9 @@ from dsclab.verify.report.study_figures import FILE_KEY, STUDY_FIGURES, StudyOut
 NAMES = ["fig2.png", "fig3.png", "complexity.png", "adaptation.png", "remark5.png",
          "filters.png", "sweep/plots/oat_overview.png", "sweep/plots/oat_panels.png",
          "tornado.png", "guarantee.png", "tune/convergence.png", "tune/before_after.png",
-         "fit/fit_fig2.png", "fit/fit_fig3.png"]
+         "fit/fit_fig2.png", "fit/fit_fig3.png", "examples/figure8/fig2.png",
+         "examples/figure8/drive.png", "examples/waypoints/fig2.png", "antiwindup/antiwindup.png",
+         "sample-rate/sample_rate.png"]
 
 
 def tiny_png(level: int) -> bytes:
@@ -57,7 +61,7 @@ def _sections_in_order(outputs):
     """What the notebook asks for, section by section, then the leftovers."""
     cells = [[outputs.figure("fig2.png"), outputs.figure("fig3.png")]]
     cells += [outputs.figures(s) for s in ("theorem1", "remark3", "remark6", "remark5", "analysis",
-                                           "sweep", "sensitivity", "tune", "fit")]
+                                           "sweep", "sensitivity", "tune", "fit", "realism")]
     cells.append(outputs.leftover())
     return [[o for o in objs if o is not None] for objs in cells]
 
@@ -97,11 +101,11 @@ def test_without_main_job_outputs_a_one_line_note_names_the_missing_figures(tmp_
     outputs = StudyOutputs(tmp_path, scenario="paper")
     note = outputs.missing_note().markdown
     assert "\n" not in note and "`dsclab paper --out DIR`" in note
+    listed = note.split(": ", 1)[1].split("; ")[0].split(", ")   # the names, as escaped
     for fig in STUDY_FIGURES:
-        assert (fig.pattern.replace(".", "\\.").replace("/", "\\/").replace("*", "\\*")
-                .replace("_", "\\_") in note) \
-            == (not fig.drawn_here and not fig.paper_task), fig.pattern
-    assert _sections_in_order(outputs) == [[]] * 11
+        assert (md_text(fig.pattern) in listed) == (not fig.drawn_here and not fig.paper_task), \
+            fig.pattern
+    assert _sections_in_order(outputs) == [[]] * 12
     # one figure arrives: it leaves the note
     write_outputs(tmp_path, ["tornado.png"])
     again = StudyOutputs(tmp_path, scenario="paper")
