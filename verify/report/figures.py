@@ -494,8 +494,9 @@ def save_figures(trace: Trace, out_dir: str | Path, *, paper="auto",
     curves = resolve_paper(paper, trace, scenario)
     out = {}
     out["fig2"] = out_dir / "fig2.png"
-    fig2(trace, paper=curves, path=out["fig2"], other=other, other_label=other_label,
-         backstepping=backstepping)
+    fig2(trace, paper=curves, scenario=scenario, path=out["fig2"], other=other,
+         other_label=other_label, backstepping=backstepping)
     out["fig3"] = out_dir / "fig3.png"
-    fig3(trace, paper=curves, path=out["fig3"], other=other, other_label=other_label)
+    fig3(trace, paper=curves, scenario=scenario, path=out["fig3"], other=other,
+         other_label=other_label)
     return out

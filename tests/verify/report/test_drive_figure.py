@@ -67,3 +67,25 @@ def test_fig3_draws_the_voltage_limit_of_a_limited_scenario():
     limited = s.replace(actuator=ActuatorLimits(u_max=(12.0, 12.0)))
     assert "u_max = ±12 V" in _labels(fig3(tr, scenario=limited).axes[0])
     assert not any("u_max" in lab for lab in _labels(fig3(tr, scenario=s).axes[0]))
+
+
+def test_save_figures_hands_the_scenario_to_both_figures(tmp_path, monkeypatch):
+    """Fig. 2 marks the waypoints and Fig. 3 draws the limits of the scenario it is given."""
+    from dsclab.design.limits import ActuatorLimits
+    from dsclab.design.scenario import Scenario
+    from dsclab.verify.report import figures
+    s = Scenario.load("waypoints").replace(actuator=ActuatorLimits(u_max=(12.0, 12.0)))
+    tr = _trace()
+    tr.ahat[:] = 0.0
+    tr.S1[:] = 0.0
+    seen = {}
+    for name in ("fig2", "fig3"):
+        real = getattr(figures, name)
+
+        def spy(*args, _real=real, _name=name, **kwargs):
+            seen[_name] = _real(*args, **kwargs)
+            return seen[_name]
+        monkeypatch.setattr(figures, name, spy)
+    figures.save_figures(tr, tmp_path, scenario=s)
+    assert "waypoints" in _labels(seen["fig2"].axes[0])
+    assert "u_max = ±12 V" in _labels(seen["fig3"].axes[0])
