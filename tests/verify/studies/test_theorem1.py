@@ -88,5 +88,6 @@ def test_speed_range_sees_a_zero_crossing_inside_a_segment():
     """v_r = 0.1 + 0.5 cos(2πt/10) changes sign inside the segment: min |v_r| is 0."""
     sched = Schedule.from_list([{"t_start": 0.0, "t_end": 10.0, "v_offset": 0.1,
                                  "v_amplitude": 0.5, "v_period": 10.0}])
+    sched = Schedule(sched.segments, hold_last=True)     # the paper's run is 60 s long
     lo, hi = reference_speed_range(Scenario.paper().replace(reference=sched))
     assert lo == 0.0 and math.isclose(hi, 0.6, rel_tol=1e-12)
