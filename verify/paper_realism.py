@@ -49,13 +49,14 @@ EXAMPLES = ("figure8", "waypoints")
 def example_row(scenario: Scenario, run) -> dict:
     """The tracking errors of one example run after ``t_settle`` (JSON-ready).
 
-    ``rms_position`` and ``max_position`` are of ‖(x − x_r, y − y_r)‖ over
+    ``rms_position`` and ``max_position`` are of ‖(x − x_r, y − y_r)‖ = ‖(S11, S12)‖
+    (:func:`~dsclab.verify.sim.metrics.position_error_series`) over
     t ≥ t_settle; the S rows are those of ``summary.json``.
     """
-    from .report.drive_figure import position_error
+    from .sim.metrics import position_error_series
     s, tr = run.summary, run.trace
     late = tr.t >= s["t_settle"]
-    err = position_error(tr)[late]
+    err = position_error_series(tr)[late]
     return {"scenario": scenario.name, "reference": getattr(scenario.reference, "kind",
                                                             "segments"),
             "t_settle": s["t_settle"],

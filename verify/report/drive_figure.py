@@ -19,7 +19,7 @@ Examples
 >>> import numpy as np
 >>> from dsclab.verify.sim.trace import Trace
 >>> tr = Trace.empty(61); tr.t[:] = np.linspace(0, 60, 61)
->>> for k in ('x1', 'x2', 'x3', 'ref', 'u'):
+>>> for k in ('x1', 'x2', 'x3', 'ref', 'u', 'S1'):
 ...     getattr(tr, k)[:] = 0.0
 >>> tr.u[0] = np.linspace(-20, 20, 61)
 >>> fig = drive_figure(tr, u_max=(12.0, 12.0))
@@ -38,45 +38,20 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ...design.usertext import mpl_literal
+from ..sim.limits import CURRENT_RTOL, VOLTAGE_RTOL, at_limit
+from ..sim.metrics import position_error_series
 from ..sim.trace import DPI, Trace
 
-__all__ = ["drive_figure", "position_error", "at_limit_fraction", "LIMIT_RTOL"]
-
-#: A sample is "at the limit" when |signal| ≥ (1 − LIMIT_RTOL)·limit.
-LIMIT_RTOL = 1e-9
-
-
-def position_error(trace: Trace) -> np.ndarray:
-    """‖(x − x_r, y − y_r)‖ at every sample (m).
-
-    Examples
-    --------
-    >>> from dsclab.verify.sim.trace import Trace
-    >>> tr = Trace.empty(2); tr.x1[:] = 0.0; tr.ref[:] = 0.0; tr.x1[0] = 3.0; tr.x1[1] = 4.0
-    >>> position_error(tr).tolist()
-    [5.0, 5.0]
-    """
-    return np.hypot(trace.x1[0] - trace.ref[0], trace.x1[1] - trace.ref[1])
-
-
-def at_limit_fraction(values: np.ndarray, limit: float) -> float:
-    """Fraction of the samples of ``values`` at ±``limit`` (within :data:`LIMIT_RTOL`).
-
-    Examples
-    --------
-    >>> at_limit_fraction(np.array([-12.0, 0.0, 3.0, 12.0]), 12.0)
-    0.5
-    """
-    values = np.asarray(values, dtype=float)
-    return float(np.mean(np.abs(values) >= (1.0 - LIMIT_RTOL) * limit)) if values.size else 0.0
-
+__all__ = ["drive_figure"]
 
 def _limits(ax, trace: Trace, values: np.ndarray, names: tuple[str, str],
-            limit: tuple[float, float] | None, unit: str, symbol: str) -> None:
+            limit: tuple[float, float] | None, unit: str, symbol: str,
+            rtol: float = VOLTAGE_RTOL) -> None:
     for i, (name, color) in enumerate(zip(names, ("C0", "C1"))):
         label = name
         if limit is not None:
-            frac = at_limit_fraction(values[i], limit[i])
+            # the rule of the trace's ``limits`` (dsclab.verify.sim.limits), so both agree
+            frac = float(np.mean(at_limit(values[i], limit[i], rtol=rtol)))
             if frac > 0:
                 label += f" (at the limit {100 * frac:.2g}% of the time)"
         ax.plot(trace.t, values[i], color=color, lw=1.2 if i else 1.6,
@@ -121,9 +96,9 @@ def drive_figure(trace: Trace, *, u_max: tuple[float, float] | None = None,
     fig.suptitle(f"Drives: scenario {mpl_literal(str(meta.get('scenario', '(unnamed)')))}"
                  + ("" if limited else " (no actuator limits)"))
     _limits(a, trace, trace.u, ("u1", "u2"), u_max, "V", "u_max")
-    _limits(b, trace, trace.x3, ("i_a1", "i_a2"), i_max, "A", "i_max")
+    _limits(b, trace, trace.x3, ("i_a1", "i_a2"), i_max, "A", "i_max", rtol=CURRENT_RTOL)
     _limits(c, trace, trace.x2, ("v1", "v2"), None, "", "")
-    err = position_error(trace)
+    err = position_error_series(trace)
     d.semilogy(trace.t, np.maximum(err, 1e-12), color="C0", lw=1.4, label="position error")
     late = trace.t >= t_settle if trace.t.size and trace.t[-1] > t_settle else slice(None)
     window = f"t ≥ {t_settle:g} s" if not isinstance(late, slice) else "whole run"

@@ -77,7 +77,7 @@ import numpy as np
 
 from ...design.functions import N_X, N_Y, X_LAYOUT, Y_LAYOUT
 
-__all__ = ["METRICS", "LIMIT_METRICS", "limit_metrics", "SMOOTH_METRICS", "UNITS", "PEAK_TIMES", "CONSTANT_RTOL", "MetricOptions",
+__all__ = ["position_error_series", "METRICS", "LIMIT_METRICS", "limit_metrics", "SMOOTH_METRICS", "UNITS", "PEAK_TIMES", "CONSTANT_RTOL", "MetricOptions",
            "accumulator_step", "N_ACC", "initial_accumulator", "finalize", "trace_metrics",
            "Constant", "constant_metrics", "axis_label", "with_unit", "position_error"]
 
@@ -438,6 +438,21 @@ def trace_metrics(trace, options: MetricOptions | None = None, *, limits=None) -
     a = acc(initial_accumulator(X[:, 0]), X[:, 1:], Y[:, :n], t[:n], dt, opts.vector())
     a_final = np.asarray(a)[:, -1]
     return finalize(a_final, duration=float(t[-1] - t[0]), t0=opts.t0, limits=limits)
+
+
+def position_error_series(trace) -> np.ndarray:
+    """The position error ‖(x − x_r, y − y_r)‖ = ‖(S11, S12)‖ at every sample of ``trace`` (m).
+
+    Its rms over the metrics window is :func:`position_error` of the run's metrics row.
+
+    Examples
+    --------
+    >>> from dsclab.verify.sim.trace import Trace
+    >>> tr = Trace.empty(2); tr.S1[:] = 0.0; tr.S1[0] = 3.0; tr.S1[1] = 4.0
+    >>> position_error_series(tr).tolist()
+    [5.0, 5.0]
+    """
+    return np.hypot(trace.S1[0], trace.S1[1])
 
 
 def position_error(row) -> float:

@@ -45,14 +45,14 @@ from typing import Any, Sequence
 import numpy as np
 
 from ...design.errors import ScenarioError
-from ...design.limits import ActuatorLimits
+from ...design.limits import THEOREM_NOTE, ActuatorLimits
 from ...design.outdir import prepare_output_dir
 from ...design.scenario import Scenario
 from ...design.usertext import mpl_literal
 from ..sim.budget import check_runs, check_window
 from ..sim.errors import DivergenceError, IntegratorError
 from ..sim.limits import limit_activity
-from ..sim.metrics import MetricOptions, position_error, trace_metrics
+from ..sim.metrics import MetricOptions, position_error, position_error_series, trace_metrics
 from ..sim.simulation import simulate
 from ..sim.trace import Trace
 
@@ -199,8 +199,7 @@ class AntiWindup:
         lines = [f"Anti-windup, scenario {s.name!r}: duration {s.simulation.duration:g} s, dt "
                  f"{s.simulation.dt:g} s; rms over t >= {self.after:g} s (after the "
                  f"transient); {self.seconds:.1f} s",
-                 "  Theorem 1 assumes an unconstrained actuator: the limited runs are numeric "
-                 "evidence only.",
+                 f"  {THEOREM_NOTE}.",
                  "  'sat frac' / 't at lim': either wheel's applied voltage at its limit "
                  "(|u_i| >= u_max (1 - 1e-9)); freeze: dahat/dt = 0 while clamped.",
                  self.table(), *[f"  {n}" for n in self.notes()]]
@@ -274,7 +273,7 @@ class AntiWindup:
 
 
 def _series(trace, stride: int) -> dict:
-    e = np.hypot(trace.S1[0], trace.S1[1])
+    e = position_error_series(trace)
     return {"t": trace.t[::stride], "e": e[::stride], "u": trace.u[:, ::stride],
             "ahat": trace.ahat[:, ::stride]}
 

@@ -5,14 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dsclab.verify.report.drive_figure import at_limit_fraction, drive_figure, position_error
+from dsclab.verify.report.drive_figure import drive_figure
+from dsclab.verify.sim.limits import VOLTAGE_RTOL, at_limit
+from dsclab.verify.sim.metrics import position_error_series
 from dsclab.verify.sim.trace import Trace
 
 
 def _trace(n=201, u_peak=20.0):
     tr = Trace.empty(n)
     tr.t[:] = np.linspace(0.0, 40.0, n)
-    for k in ("x1", "x2", "x3", "ref", "u"):
+    for k in ("x1", "x2", "x3", "ref", "u", "S1"):
         getattr(tr, k)[:] = 0.0
     tr.u[0] = np.clip(u_peak * np.cos(tr.t), -12.0, 12.0)
     tr.x1[0] = 0.1
@@ -37,8 +39,8 @@ def test_limits_are_drawn_when_set_and_only_then():
 
 
 def test_the_time_at_the_limit_flips_with_the_data():
-    assert at_limit_fraction(np.array([12.0, -12.0, 11.9]), 12.0) == pytest.approx(2 / 3)
-    assert at_limit_fraction(np.array([11.99, -11.99]), 12.0) == 0.0   # inside: not counted
+    assert np.mean(at_limit([12.0, -12.0, 11.9], 12.0, rtol=VOLTAGE_RTOL)) == pytest.approx(2 / 3)
+    assert not at_limit([11.99, -11.99], 12.0, rtol=VOLTAGE_RTOL).any()  # inside: not counted
     tr = _trace(u_peak=5.0)                                             # never reaches 12 V
     labels = _labels(drive_figure(tr, u_max=(12.0, 12.0)).axes[0])
     assert not any("at the limit" in lab for lab in labels)
@@ -46,7 +48,9 @@ def test_the_time_at_the_limit_flips_with_the_data():
 
 def test_position_error_and_its_rms_in_the_title():
     tr = _trace()
-    assert np.allclose(position_error(tr), 0.1, rtol=0, atol=1e-15)
+    tr.S1[:] = 0.0
+    tr.S1[0] = 0.1                      # ‖(S11, S12)‖: the error in the robot's frame
+    assert np.allclose(position_error_series(tr), 0.1, rtol=0, atol=1e-15)
     title = drive_figure(tr, t_settle=20.0).axes[3].get_title(loc="left")
     assert "rms 0.1 m, t ≥ 20 s" in title
 
